@@ -1,0 +1,86 @@
+"""Mass properties of a closed mesh at uniform density, and the object frame.
+
+The object frame has its origin at the centre of mass and its axes along the principal axes of
+inertia, ordered by increasing moment, right-handed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from stackplan.errors import GeometryError
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Mass properties of one object.
+
+    Attributes
+    ----------
+    volume_m3, mass_kg, density_kg_m3 : float
+    center_of_mass_m : (3,) float
+        Centre of mass in the *source* frame (the scan's).
+    inertia_diagonal_kg_m2 : (3,) float
+        Principal moments about the centre of mass.
+    scan_from_object : (4, 4) float
+        Homogeneous transform taking object-frame points to source-frame points.
+    method : str
+        How the properties were computed (``"closed-mesh"`` or a fallback's name).
+    """
+
+    volume_m3: float
+    mass_kg: float
+    density_kg_m3: float
+    center_of_mass_m: np.ndarray
+    inertia_diagonal_kg_m2: np.ndarray
+    scan_from_object: np.ndarray
+    method: str = "closed-mesh"
+
+
+def principal_frame(mesh: trimesh.Trimesh, density_kg_m3: float, *, name: str = "mesh"
+                    ) -> tuple[trimesh.Trimesh, MassProperties]:
+    """Express a closed mesh in its object frame and return it with its mass properties.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        A closed (watertight, consistently wound) mesh in the source frame, metres.
+    density_kg_m3 : float
+        Uniform density.
+    name : str
+        Used in error messages.
+
+    Returns
+    -------
+    moved : trimesh.Trimesh
+        A copy of ``mesh`` in the object frame.
+    props : MassProperties
+    """
+    if density_kg_m3 <= 0 or not np.isfinite(density_kg_m3):
+        raise GeometryError(f"{name}: density must be positive, got {density_kg_m3!r}")
+    volume = float(mesh.volume)
+    if not np.isfinite(volume) or volume <= 1e-12:
+        raise GeometryError(f"{name}: zero or negative volume ({volume:.3g} m^3)")
+    com = np.asarray(mesh.center_mass, dtype=float)
+    # inertia per unit density about the centre of mass, in source axes
+    inertia = np.asarray(mesh.moment_inertia, dtype=float) * (density_kg_m3 / mesh.density)
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1.0
+    scan_from_object = np.eye(4)
+    scan_from_object[:3, :3] = axes
+    scan_from_object[:3, 3] = com
+    moved = mesh.copy()
+    moved.apply_transform(np.linalg.inv(scan_from_object))
+    props = MassProperties(
+        volume_m3=volume,
+        mass_kg=volume * density_kg_m3,
+        density_kg_m3=float(density_kg_m3),
+        center_of_mass_m=com,
+        inertia_diagonal_kg_m2=np.clip(moments, 1e-12, None),
+        scan_from_object=scan_from_object,
+    )
+    return moved, props

@@ -1,0 +1,305 @@
+"""A physics world that owns its own pybullet client.
+
+Never the implicit global client: every :class:`World` holds a
+``pybullet_utils.bullet_client.BulletClient`` in DIRECT mode and closes it explicitly, so several
+worlds live side by side in one process and in worker processes.
+
+Fixed definitions (:class:`~stackplan.assets.ObjectDef`) are kept apart from simulation state
+(poses and velocities, held by the engine and read through this class).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from stackplan.assets.objectdef import ObjectDef
+from stackplan.errors import ParameterError, PhysicsError
+from stackplan.physics.pose import Pose
+
+Definition = Literal["convex", "full"]
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Parameters of the physics world (the original implementation's values).
+
+    Attributes
+    ----------
+    gravity_m_s2 : float
+        Magnitude of gravity along -z.
+    time_step_s : float
+        Fixed simulation step.
+    solver_iterations : int
+        Constraint solver iterations per step (pybullet's default is 50).
+    ground_friction, ground_restitution : float
+        Contact parameters of the ground plane.
+    """
+
+    gravity_m_s2: float = 9.81
+    time_step_s: float = 1.0 / 240.0
+    solver_iterations: int = 50
+    ground_friction: float = 0.4
+    ground_restitution: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (0 < self.time_step_s <= 0.1):
+            raise ParameterError(f"time_step_s must be in (0, 0.1], got {self.time_step_s}")
+        if self.gravity_m_s2 < 0:
+            raise ParameterError(f"gravity_m_s2 must be >= 0, got {self.gravity_m_s2}")
+        if self.solver_iterations < 1:
+            raise ParameterError(f"solver_iterations must be >= 1, got {self.solver_iterations}")
+
+
+@dataclass(frozen=True)
+class Body:
+    """Handle of one object loaded in a world."""
+
+    uid: int
+    obj: ObjectDef
+    definition: str
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Contact points between two bodies (or a body and anything), world frame.
+
+    Attributes
+    ----------
+    position_on_b : (n, 3) float
+    normal_on_b : (n, 3) float
+        Contact normal pointing from B towards A.
+    normal_force : (n,) float
+    distance : (n,) float
+        Signed distance (negative is penetration).
+    body_b : (n,) int
+        The other body's uid for each point.
+    """
+
+    position_on_b: np.ndarray
+    normal_on_b: np.ndarray
+    normal_force: np.ndarray
+    distance: np.ndarray
+    body_b: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.distance)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """pybullet's C code prints to fd 1 when it connects; keep the CLI's stdout clean."""
+    try:
+        fd = os.dup(1)
+    except OSError:  # pragma: no cover
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            try:
+                yield
+            finally:
+                os.dup2(fd, 1)
+    finally:
+        os.close(fd)
+
+
+class World:
+    """One pybullet world: a ground plane at z = 0, gravity along -z, a fixed time step.
+
+    Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(self, params: SimParams | None = None) -> None:
+        self.params = params or SimParams()
+        with _quiet_stdout():
+            self._client = BulletClient(connection_mode=pybullet.DIRECT)
+        c = self._client
+        c.setGravity(0.0, 0.0, -self.params.gravity_m_s2)
+        c.setTimeStep(self.params.time_step_s)
+        c.setPhysicsEngineParameter(numSolverIterations=self.params.solver_iterations)
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self.ground_uid = c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
+        c.changeDynamics(
+            self.ground_uid,
+            -1,
+            lateralFriction=self.params.ground_friction,
+            restitution=self.params.ground_restitution,
+        )
+        self._bodies: dict[int, Body] = {}
+        self._static: set[int] = set()
+        self._closed = False
+
+    # -- lifetime -------------------------------------------------------------------------
+    @property
+    def client(self) -> BulletClient:
+        """The raw client, for the physics package's own modules (camera, contacts)."""
+        if self._closed:
+            raise PhysicsError("the physics world is closed")
+        return self._client
+
+    def close(self) -> None:
+        if not self._closed:
+            with contextlib.suppress(Exception):
+                self._client.disconnect()
+            self._closed = True
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        with contextlib.suppress(Exception):
+            self.close()
+
+    # -- bodies ---------------------------------------------------------------------------
+    @property
+    def bodies(self) -> tuple[Body, ...]:
+        return tuple(self._bodies.values())
+
+    def add(self, obj: ObjectDef, *, definition: Definition = "convex", pose: Pose | None = None
+            ) -> Body:
+        """Load ``obj`` with its ``"convex"`` or ``"full"`` definition at ``pose`` (at rest)."""
+        pose = pose or Pose.identity()
+        path = obj.urdf(definition)
+        try:
+            uid = self.client.loadURDF(
+                str(path),
+                basePosition=pose.position.tolist(),
+                baseOrientation=pose.quaternion_xyzw.tolist(),
+                flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+            )
+        except pybullet.error as exc:
+            raise PhysicsError(f"{path}: pybullet cannot load this URDF ({exc})") from None
+        self.client.changeDynamics(
+            uid, -1, lateralFriction=obj.friction, restitution=obj.restitution
+        )
+        body = Body(uid=uid, obj=obj, definition=definition)
+        self._bodies[uid] = body
+        return body
+
+    def remove(self, body: Body) -> None:
+        self.client.removeBody(body.uid)
+        self._bodies.pop(body.uid, None)
+        self._static.discard(body.uid)
+
+    def set_static(self, body: Body, static: bool) -> None:
+        """Freeze a body (mass 0: unmoved by gravity and contacts) or release it."""
+        if static:
+            self.client.changeDynamics(body.uid, -1, mass=0.0)
+            self.client.resetBaseVelocity(body.uid, [0, 0, 0], [0, 0, 0])
+            self._static.add(body.uid)
+        else:
+            self.client.changeDynamics(
+                body.uid,
+                -1,
+                mass=body.obj.mass_kg,
+                localInertiaDiagonal=body.obj.inertia_diagonal_kg_m2.tolist(),
+            )
+            self._static.discard(body.uid)
+
+    def is_static(self, body: Body) -> bool:
+        return body.uid in self._static
+
+    # -- state ----------------------------------------------------------------------------
+    def pose(self, body: Body) -> Pose:
+        position, quaternion = self.client.getBasePositionAndOrientation(body.uid)
+        return Pose(np.array(position), np.array(quaternion))
+
+    def set_pose(self, body: Body, pose: Pose, *, zero_velocity: bool = True) -> None:
+        self.client.resetBasePositionAndOrientation(
+            body.uid, pose.position.tolist(), pose.quaternion_xyzw.tolist()
+        )
+        if zero_velocity:
+            self.client.resetBaseVelocity(body.uid, [0, 0, 0], [0, 0, 0])
+
+    def velocity(self, body: Body) -> tuple[np.ndarray, np.ndarray]:
+        """Linear (m/s) and angular (rad/s) velocity of the body's centre of mass, world frame."""
+        linear, angular = self.client.getBaseVelocity(body.uid)
+        return np.array(linear), np.array(angular)
+
+    def kinetic_energy(self, body: Body) -> float:
+        """Translational plus rotational kinetic energy in joules (0 for a frozen body)."""
+        if body.uid in self._static:
+            return 0.0
+        linear, angular = self.velocity(body)
+        rotation = self.pose(body).rotation.as_matrix()
+        omega_body = rotation.T @ angular
+        rotational = 0.5 * float(omega_body @ (body.obj.inertia_diagonal_kg_m2 * omega_body))
+        return 0.5 * body.obj.mass_kg * float(linear @ linear) + rotational
+
+    def aabb(self, body: Body) -> np.ndarray:
+        """(2, 3) float: world axis-aligned bounding box of the body's collision shapes."""
+        low, high = self.client.getAABB(body.uid)
+        return np.array([low, high])
+
+    def step(self, n: int = 1) -> None:
+        step = self.client.stepSimulation
+        for _ in range(n):
+            step()
+
+    def contacts(self, a: Body, b: Body | None = None) -> Contacts:
+        """Contact points of ``a`` with ``b`` (or with anything), from the last step."""
+        if b is None:
+            points = self.client.getContactPoints(bodyA=a.uid)
+        else:
+            points = self.client.getContactPoints(bodyA=a.uid, bodyB=b.uid)
+        return contacts_from_points(points)
+
+    def closest_distance(self, a: Body, b: Body, max_distance: float = 0.05) -> float:
+        """Smallest signed distance between two bodies (``max_distance`` if farther)."""
+        points = self.client.getClosestPoints(a.uid, b.uid, max_distance)
+        if not points:
+            return max_distance
+        return float(min(p[8] for p in points))
+
+    def save_state(self) -> int:
+        """Save the whole dynamic state in memory; returns an id for :meth:`restore_state`."""
+        return self.client.saveState()
+
+    def restore_state(self, state_id: int) -> None:
+        self.client.restoreState(stateId=state_id)
+
+    def remove_state(self, state_id: int) -> None:
+        self.client.removeState(state_id)
+
+    @contextlib.contextmanager
+    def snapshot(self) -> Iterator[None]:
+        """Run a block and undo every pose and velocity change it made (try-then-undo search).
+
+        Frozen/released flags set inside the block are undone too.
+        """
+        static_before = set(self._static)
+        state = self.save_state()
+        try:
+            yield
+        finally:
+            for uid, body in self._bodies.items():
+                if (uid in static_before) != (uid in self._static):
+                    self.set_static(body, uid in static_before)
+            self.restore_state(state)
+            self.remove_state(state)
+
+
+def contacts_from_points(points: tuple) -> Contacts:
+    """Convert pybullet's ``getContactPoints`` tuples to a :class:`Contacts` of arrays."""
+    if not points:
+        empty3 = np.zeros((0, 3))
+        return Contacts(empty3, empty3.copy(), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int))
+    return Contacts(
+        position_on_b=np.array([p[6] for p in points], dtype=float),
+        normal_on_b=np.array([p[7] for p in points], dtype=float),
+        normal_force=np.array([p[9] for p in points], dtype=float),
+        distance=np.array([p[8] for p in points], dtype=float),
+        body_b=np.array([p[2] for p in points], dtype=int),
+    )

@@ -1,0 +1,40 @@
+"""Shared fixtures: tiny generated objects sets (boxes, wedges, spheres)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from stackplan.assets import ObjectSet, load_object_set, write_convex_set
+
+
+@pytest.fixture
+def make_set(tmp_path: Path) -> Callable[[Mapping[str, trimesh.Trimesh]], ObjectSet]:
+    """Build an objects set from id -> convex mesh in a fresh temporary folder."""
+    counter = iter(range(1000))
+
+    def build(meshes: Mapping[str, trimesh.Trimesh], **kwargs) -> ObjectSet:
+        root = tmp_path / f"set{next(counter)}"
+        write_convex_set(root, meshes, **kwargs)
+        return load_object_set(root)
+
+    return build
+
+
+@pytest.fixture
+def box_set(make_set) -> ObjectSet:
+    """Five equal 10 cm x 10 cm x 5 cm boxes."""
+    return make_set({f"box{i}": trimesh.creation.box([0.1, 0.1, 0.05]) for i in range(5)})
+
+
+def wedge(size: float = 0.1) -> trimesh.Trimesh:
+    """A right triangular prism: a flat base, a vertical back and a slope."""
+    points = np.array(
+        [[0, 0, 0], [size, 0, 0], [0, 0, size], [0, size, 0], [size, size, 0], [0, size, size]],
+        dtype=float,
+    )
+    return trimesh.convex.convex_hull(points)
