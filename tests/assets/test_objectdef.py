@@ -13,9 +13,7 @@ def test_box_definition_has_analytic_mass_and_inertia(make_set):
     box = objects.get("b")
     mass = 0.2 * 0.1 * 0.05 * 2650.0
     assert box.mass_kg == pytest.approx(mass, rel=1e-9)
-    expected = sorted(
-        mass / 12.0 * np.array([0.1**2 + 0.05**2, 0.2**2 + 0.05**2, 0.2**2 + 0.1**2])
-    )
+    expected = sorted(mass / 12.0 * np.array([0.1**2 + 0.05**2, 0.2**2 + 0.05**2, 0.2**2 + 0.1**2]))
     assert np.allclose(box.inertia_diagonal_kg_m2, expected, rtol=1e-9)
     assert np.allclose(sorted(box.extents_m), [0.05, 0.1, 0.2])
     assert np.allclose(box.bounds_m.sum(axis=0), 0.0, atol=1e-12)  # centred on the COM

@@ -51,5 +51,7 @@ def test_kinetic_energy_of_a_falling_box(make_set):
         body = world.add(objects.objects[0], pose=Pose([0, 0, 1.0], [0, 0, 0, 1]))
         world.step(24)  # 0.1 s of free fall
         speed = np.linalg.norm(world.velocity(body)[0])
-        assert world.kinetic_energy(body) == pytest.approx(0.5 * objects.objects[0].mass_kg * speed**2)
+        assert world.kinetic_energy(body) == pytest.approx(
+            0.5 * objects.objects[0].mass_kg * speed**2
+        )
         assert speed == pytest.approx(0.981, rel=0.02)

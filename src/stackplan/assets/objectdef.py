@@ -128,7 +128,10 @@ def load_object(folder: str | Path) -> ObjectDef:
             raise InputFileError(f"{json_path}: files.{key} {rel!r} does not exist")
         paths[key] = path
     inertia = _array(
-        _require(data, "inertia_diagonal_kg_m2", json_path), (3,), "inertia_diagonal_kg_m2", json_path
+        _require(data, "inertia_diagonal_kg_m2", json_path),
+        (3,),
+        "inertia_diagonal_kg_m2",
+        json_path,
     )
     if np.any(inertia <= 0):
         raise InputFileError(f"{json_path}: inertia_diagonal_kg_m2 must be positive")

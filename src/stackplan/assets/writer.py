@@ -41,7 +41,9 @@ def _write_parts(folder: Path, sub: str, parts: Sequence[trimesh.Trimesh]) -> li
     (folder / sub).mkdir(parents=True, exist_ok=True)
     for index, part in enumerate(parts):
         rel = f"{sub}/part_{index:03d}.obj"
-        atomic_write_text(folder / rel, trimesh.exchange.obj.export_obj(part, include_normals=False))
+        atomic_write_text(
+            folder / rel, trimesh.exchange.obj.export_obj(part, include_normals=False)
+        )
         names.append(rel)
     return names
 
@@ -66,7 +68,9 @@ def write_object_folder(
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(folder / "full.obj", trimesh.exchange.obj.export_obj(mesh, include_normals=False))
+    atomic_write_text(
+        folder / "full.obj", trimesh.exchange.obj.export_obj(mesh, include_normals=False)
+    )
     convex = _write_parts(folder, "convex", convex_parts)
     fine = _write_parts(folder, "fine", fine_parts)
     common = dict(
@@ -76,7 +80,9 @@ def write_object_folder(
         friction=friction,
         restitution=restitution,
     )
-    atomic_write_text(folder / "convex.urdf", urdf_text(object_id, collision_meshes=convex, **common))
+    atomic_write_text(
+        folder / "convex.urdf", urdf_text(object_id, collision_meshes=convex, **common)
+    )
     atomic_write_text(folder / "full.urdf", urdf_text(object_id, collision_meshes=fine, **common))
     bounds = np.asarray(mesh.bounds, dtype=float)
     data: dict[str, Any] = {

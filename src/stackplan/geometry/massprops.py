@@ -40,8 +40,9 @@ class MassProperties:
     method: str = "closed-mesh"
 
 
-def principal_frame(mesh: trimesh.Trimesh, density_kg_m3: float, *, name: str = "mesh"
-                    ) -> tuple[trimesh.Trimesh, MassProperties]:
+def principal_frame(
+    mesh: trimesh.Trimesh, density_kg_m3: float, *, name: str = "mesh"
+) -> tuple[trimesh.Trimesh, MassProperties]:
     """Express a closed mesh in its object frame and return it with its mass properties.
 
     Parameters

@@ -167,8 +167,9 @@ class World:
     def bodies(self) -> tuple[Body, ...]:
         return tuple(self._bodies.values())
 
-    def add(self, obj: ObjectDef, *, definition: Definition = "convex", pose: Pose | None = None
-            ) -> Body:
+    def add(
+        self, obj: ObjectDef, *, definition: Definition = "convex", pose: Pose | None = None
+    ) -> Body:
         """Load ``obj`` with its ``"convex"`` or ``"full"`` definition at ``pose`` (at rest)."""
         pose = pose or Pose.identity()
         path = obj.urdf(definition)

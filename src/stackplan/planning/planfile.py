@@ -108,7 +108,9 @@ class Plan:
         if data.get("format") != PLAN_FORMAT:
             raise fail(f"not a stackplan plan (format is {data.get('format')!r})")
         if data.get("version") != PLAN_VERSION:
-            raise fail(f"unsupported plan version {data.get('version')!r} (expected {PLAN_VERSION})")
+            raise fail(
+                f"unsupported plan version {data.get('version')!r} (expected {PLAN_VERSION})"
+            )
         for key in ("objects", "planner", "steps", "tower", "seed", "status"):
             if key not in data:
                 raise fail(f"missing key {key!r}")
@@ -151,13 +153,17 @@ class Plan:
                 except (TypeError, ValueError):
                     raise fail(f"{where}.{key} must be a number, got {value!r}") from None
             placements.append(
-                Placement(object_id=object_id, pose=pose, extra=dict(step.get("extra", {})), **numbers)
+                Placement(
+                    object_id=object_id, pose=pose, extra=dict(step.get("extra", {})), **numbers
+                )
             )
         tower = data["tower"]
         if not isinstance(tower, dict):
             raise fail("'tower' must be an object")
         if tower.get("count") != len(placements):
-            raise fail(f"tower.count is {tower.get('count')!r} but there are {len(placements)} steps")
+            raise fail(
+                f"tower.count is {tower.get('count')!r} but there are {len(placements)} steps"
+            )
         planner = data["planner"]
         if not isinstance(planner, dict) or "name" not in planner:
             raise fail("'planner' needs a 'name'")
@@ -216,8 +222,9 @@ def resolve_plan_objects(plan: Plan, objects: ObjectSet, *, source: str = "plan"
     return resolved
 
 
-def load_plan_objects(plan: Plan, objects_root: str | Path | None = None, *, source: str = "plan"
-                      ) -> tuple[ObjectSet, list]:
+def load_plan_objects(
+    plan: Plan, objects_root: str | Path | None = None, *, source: str = "plan"
+) -> tuple[ObjectSet, list]:
     """Load the plan's objects set (from ``objects_root`` or the path in the plan)."""
     from stackplan.assets.objectdef import load_object_set
 
