@@ -41,6 +41,10 @@ class SimParams:
         Constraint solver iterations per step (pybullet's default is 50).
     ground_friction, ground_restitution : float
         Contact parameters of the ground plane.
+    collision_margin_m : float
+        Bullet's collision margin of every object's convex shapes. Bullet inflates each convex
+        shape by its margin (pybullet's default is 1 mm), so two resting meshes float
+        2 mm apart; 0 makes the collision surface the meshes themselves.
     """
 
     gravity_m_s2: float = 9.81
@@ -48,6 +52,7 @@ class SimParams:
     solver_iterations: int = 50
     ground_friction: float = 0.4
     ground_restitution: float = 0.1
+    collision_margin_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not (0 < self.time_step_s <= 0.1):
@@ -56,6 +61,10 @@ class SimParams:
             raise ParameterError(f"gravity_m_s2 must be >= 0, got {self.gravity_m_s2}")
         if self.solver_iterations < 1:
             raise ParameterError(f"solver_iterations must be >= 1, got {self.solver_iterations}")
+        if not (0 <= self.collision_margin_m <= 0.01):
+            raise ParameterError(
+                f"collision_margin_m must be in [0, 0.01], got {self.collision_margin_m}"
+            )
 
 
 @dataclass(frozen=True)
@@ -136,6 +145,7 @@ class World:
         )
         self._bodies: dict[int, Body] = {}
         self._static: set[int] = set()
+        self._vertices: dict[int, np.ndarray] = {}
         self._closed = False
 
     # -- lifetime -------------------------------------------------------------------------
@@ -183,7 +193,11 @@ class World:
         except pybullet.error as exc:
             raise PhysicsError(f"{path}: pybullet cannot load this URDF ({exc})") from None
         self.client.changeDynamics(
-            uid, -1, lateralFriction=obj.friction, restitution=obj.restitution
+            uid,
+            -1,
+            lateralFriction=obj.friction,
+            restitution=obj.restitution,
+            collisionMargin=self.params.collision_margin_m,
         )
         body = Body(uid=uid, obj=obj, definition=definition)
         self._bodies[uid] = body
@@ -193,6 +207,7 @@ class World:
         self.client.removeBody(body.uid)
         self._bodies.pop(body.uid, None)
         self._static.discard(body.uid)
+        self._vertices.pop(body.uid, None)
 
     def set_static(self, body: Body, static: bool) -> None:
         """Freeze a body (mass 0: unmoved by gravity and contacts) or release it."""
@@ -239,23 +254,56 @@ class World:
         rotational = 0.5 * float(omega_body @ (body.obj.inertia_diagonal_kg_m2 * omega_body))
         return 0.5 * body.obj.mass_kg * float(linear @ linear) + rotational
 
-    def aabb(self, body: Body) -> np.ndarray:
-        """(2, 3) float: world axis-aligned bounding box of the body's collision shapes."""
-        low, high = self.client.getAABB(body.uid)
-        return np.array([low, high])
+    def collision_vertices(self, body: Body) -> np.ndarray:
+        """(n, 3) float: vertices of the body's convex collision shapes, object frame.
+
+        These are the corners of what the engine collides (each convex part's hull), read once
+        from the engine and cached for the body's lifetime.
+        """
+        vertices = self._vertices.get(body.uid)
+        if vertices is None:
+            count, points = self.client.getMeshData(body.uid, -1)
+            if count <= 0:
+                raise PhysicsError(f"{body.obj.urdf(body.definition)}: no collision vertices")
+            vertices = np.asarray(points, dtype=float).reshape(-1, 3)
+            vertices.setflags(write=False)
+            self._vertices[body.uid] = vertices
+        return vertices
+
+    def aabb(self, body: Body, pose: Pose | None = None) -> np.ndarray:
+        """(2, 3) float: exact world axis-aligned bounding box of the body's collision shapes.
+
+        At the body's current pose, or at ``pose`` if given (the body is not moved). Computed
+        from the hull vertices, not from the engine's broad-phase box, which is inflated by
+        the collision margin and the contact threshold and loose for rotated shapes.
+        """
+        pose = pose or self.pose(body)
+        points = pose.transform_points(self.collision_vertices(body))
+        return np.array([points.min(axis=0), points.max(axis=0)])
 
     def step(self, n: int = 1) -> None:
         step = self.client.stepSimulation
         for _ in range(n):
             step()
 
-    def contacts(self, a: Body, b: Body | None = None) -> Contacts:
-        """Contact points of ``a`` with ``b`` (or with anything), from the last step."""
+    def contacts(self, a: Body, b: Body | int | None = None) -> Contacts:
+        """Contact points of ``a`` with ``b`` (or with anything), from the last step.
+
+        ``b`` may be a body or a raw uid such as :attr:`ground_uid`.
+        """
         if b is None:
             points = self.client.getContactPoints(bodyA=a.uid)
         else:
-            points = self.client.getContactPoints(bodyA=a.uid, bodyB=b.uid)
+            uid = b if isinstance(b, int) else b.uid
+            points = self.client.getContactPoints(bodyA=a.uid, bodyB=uid)
         return contacts_from_points(points)
+
+    def count_contacts(self, a: Body, b: Body | int | None = None) -> int:
+        """Number of contact points of ``a`` with ``b`` (or anything), without building arrays."""
+        if b is None:
+            return len(self.client.getContactPoints(bodyA=a.uid))
+        uid = b if isinstance(b, int) else b.uid
+        return len(self.client.getContactPoints(bodyA=a.uid, bodyB=uid))
 
     def closest_distance(self, a: Body, b: Body, max_distance: float = 0.05) -> float:
         """Smallest signed distance between two bodies (``max_distance`` if farther)."""

@@ -1,0 +1,583 @@
+"""The paper's planner (section 4.2): sample_pose, valid_pose, cost_pose, next_best_pose_search.
+
+Kept faithful on purpose: it is the baseline every other planner is compared against. The
+places where the paper leaves a choice open are listed in ``docs/paper-interpretation.md``.
+
+The three subroutines are separate functions over a :class:`~stackplan.physics.World`, a
+:class:`~stackplan.planning.stack.Stack` and a :class:`~stackplan.planning.stack.Candidate`,
+so other planners can reuse them. They change the world (poses, frozen flags); the search
+wraps every candidate in :meth:`World.snapshot`, so a candidate leaves no trace.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from stackplan.assets.objectdef import ObjectDef
+from stackplan.errors import ParameterError
+from stackplan.physics.pose import Pose
+from stackplan.physics.world import Body, SimParams, World
+from stackplan.planning.base import (
+    LayerRecord,
+    Placement,
+    PlanResult,
+    ProgressCallback,
+    ProgressEvent,
+    Status,
+)
+from stackplan.planning.registry import register_planner
+from stackplan.planning.stack import Candidate, Level, Stack, ground_support
+from stackplan.planning.support import SupportPolygon
+
+log = logging.getLogger(__name__)
+
+Orientation = Literal["euler", "so3"]
+
+
+@dataclass(frozen=True)
+class PaperParams:
+    """Every parameter of the paper's planner, with the paper's value where it gives one.
+
+    Attributes
+    ----------
+    n_samples : int
+        Random poses tried per object and layer (paper: 10).
+    epsilon_m : float
+        Gap between the lowest point of the sampled object's bounding box and the top of the
+        tower's bounding box (paper: 0.001 m).
+    lambda_steps : int
+        Consecutive steps with at least ``min_contacts`` contact points with the top of the
+        tower after which the object counts as settled (paper: lambda = 1500).
+    min_contacts : int
+        Contact points with the top of the tower that count as resting (paper: 3).
+    ke_stable_j : float
+        E_k,stable: a settled object is stable if its kinetic energy is below this (the paper
+        gives no value; see docs/paper-interpretation.md).
+    valid_max_steps : int
+        Step cap of the validity test so that it always ends (not in the paper).
+    cost_steps : int
+        The paper's "fixed number of iterations" of the cost simulation (no value given).
+    beta1, beta2 : float
+        Weights of the cost beta1 / A + beta2 * E (paper: 100 and 5).
+    orientation : {"euler", "so3"}
+        "euler": Euler angles uniform over [0, 2 pi)^3, as the paper; "so3": rotations
+        uniform over SO(3).
+    contact_distance_m : float
+        A contact point counts only if the engine's signed distance is at most this (the
+        engine also reports points that are about to touch).
+    ground_half_width_m : float
+        Half width of the square of ground, centred on the origin, that is the polygon of
+        support of the empty tower (the first object).
+    max_layers : int or None
+        Stop after this many objects (None: until nothing can be placed, as the paper).
+    """
+
+    n_samples: int = field(
+        default=10, metadata={"help": "random poses per object and layer (paper: 10)"}
+    )
+    epsilon_m: float = field(
+        default=0.001,
+        metadata={"help": "gap above the tower's bounding box, metres (paper: 0.001)"},
+    )
+    lambda_steps: int = field(
+        default=1500, metadata={"help": "consecutive contact steps that mean settled (paper: 1500)"}
+    )
+    min_contacts: int = field(
+        default=3, metadata={"help": "contact points with the top that mean resting (paper: 3)"}
+    )
+    ke_stable_j: float = field(
+        default=1e-4,
+        metadata={"help": "E_k,stable: kinetic energy (J) under which a settled object is stable"},
+    )
+    valid_max_steps: int = field(default=4500, metadata={"help": "step cap of the validity test"})
+    cost_steps: int = field(default=480, metadata={"help": "steps of the cost simulation"})
+    beta1: float = field(
+        default=100.0, metadata={"help": "weight of 1 / support area (paper: 100)"}
+    )
+    beta2: float = field(default=5.0, metadata={"help": "weight of kinetic energy (paper: 5)"})
+    orientation: Orientation = field(
+        default="euler", metadata={"help": "'euler' (paper) or 'so3' orientation sampling"}
+    )
+    contact_distance_m: float = field(
+        default=0.0, metadata={"help": "a contact point counts if its distance is at most this"}
+    )
+    ground_half_width_m: float = field(
+        default=0.5, metadata={"help": "half width of the ground square the first object uses"}
+    )
+    max_layers: int | None = field(
+        default=None, metadata={"help": "stop after this many objects (default: no limit)"}
+    )
+
+    def __post_init__(self) -> None:
+        def need(ok: bool, message: str) -> None:
+            if not ok:
+                raise ParameterError(message)
+
+        for name in ("n_samples", "lambda_steps", "min_contacts", "valid_max_steps", "cost_steps"):
+            value = getattr(self, name)
+            need(
+                isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 1,
+                f"{name} must be an integer >= 1, got {value!r}",
+            )
+        for name in ("epsilon_m", "ke_stable_j", "beta1", "beta2", "ground_half_width_m"):
+            value = getattr(self, name)
+            need(
+                isinstance(value, int | float) and math.isfinite(value) and value > 0,
+                f"{name} must be a positive number, got {value!r}",
+            )
+        need(
+            isinstance(self.contact_distance_m, int | float)
+            and math.isfinite(self.contact_distance_m),
+            f"contact_distance_m must be a number, got {self.contact_distance_m!r}",
+        )
+        need(
+            self.valid_max_steps >= self.lambda_steps,
+            f"valid_max_steps ({self.valid_max_steps}) must be >= lambda_steps "
+            f"({self.lambda_steps})",
+        )
+        need(
+            self.orientation in ("euler", "so3"),
+            f"orientation must be 'euler' or 'so3', got {self.orientation!r}",
+        )
+        need(
+            self.max_layers is None or (isinstance(self.max_layers, int) and self.max_layers >= 1),
+            f"max_layers must be None or an integer >= 1, got {self.max_layers!r}",
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+# -- sample_pose ---------------------------------------------------------------------------
+def sample_orientation(rng: np.random.Generator, mode: Orientation = "euler") -> Rotation:
+    """A random orientation: Euler angles uniform over [0, 2 pi)^3 (the paper) or uniform SO(3).
+
+    The paper's angles are pybullet's (extrinsic x-y-z, ``getQuaternionFromEuler``).
+    """
+    if mode == "euler":
+        return Rotation.from_euler("xyz", rng.uniform(0.0, 2.0 * np.pi, size=3))
+    if mode == "so3":
+        return Rotation.random(random_state=rng)
+    raise ParameterError(f"orientation must be 'euler' or 'so3', got {mode!r}")
+
+
+def sample_pose(
+    world: World,
+    stack: Stack,
+    body: Body,
+    *,
+    rng: np.random.Generator,
+    params: PaperParams,
+) -> Pose:
+    """Sample a pose of ``body`` above ``tower`` (section 4.2.2); the body is not moved.
+
+    The orientation is drawn first; then the closed-form position: the centre of mass over the
+    geometric centroid of the tower's polygon of support, and the lowest point of the body's
+    axis-aligned bounding box ``epsilon_m`` above the top of the tower's bounding box. Both
+    boxes are exact boxes of the collision shapes, grown by the engine's collision margin, so
+    the sampled pose never touches the tower.
+    """
+    rotation = sample_orientation(rng, params.orientation)
+    vertices = world.collision_vertices(body)
+    lowest = float((vertices @ rotation.as_matrix().T)[:, 2].min())
+    margin = world.params.collision_margin_m
+    x, y = stack.support.centroid_xy
+    z = stack.top_z + margin + params.epsilon_m + margin - lowest
+    return Pose.from_rotation([x, y, z], rotation)
+
+
+# -- valid_pose ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Validity:
+    """Outcome of :func:`valid_pose`.
+
+    Attributes
+    ----------
+    valid : bool
+    reason : str
+        "stable", or why not: "left_support" (the centre of mass left the x-y bounds of the
+        tower's polygon of support), "moving" (settled, but kinetic energy >= E_k,stable),
+        "step_cap" (never settled within ``valid_max_steps``).
+    steps : int
+        Steps simulated.
+    kinetic_energy_j : float
+        Kinetic energy at the last step.
+    """
+
+    valid: bool
+    reason: str
+    steps: int
+    kinetic_energy_j: float
+
+    def __bool__(self) -> bool:
+        return self.valid
+
+
+def count_touching(world: World, body: Body, other_uid: int, max_distance_m: float) -> int:
+    """Contact points between ``body`` and ``other_uid`` whose distance is <= ``max_distance_m``."""
+    points = world.client.getContactPoints(bodyA=body.uid, bodyB=other_uid)
+    return sum(1 for p in points if p[8] <= max_distance_m)
+
+
+def valid_pose(
+    world: World,
+    stack: Stack,
+    body: Body,
+    pose: Pose,
+    *,
+    params: PaperParams,
+) -> Validity:
+    """Does ``body`` at ``pose`` come to rest on top of the tower? (section 4.2.3)
+
+    The tower is frozen (no gravity, unmoved by contacts) and the body falls under gravity.
+    Fails as soon as the body's centre of mass leaves the x-y bounds of the tower's polygon of
+    support; counts consecutive steps with at least ``min_contacts`` contact points with the
+    top of the tower; when the count reaches ``lambda_steps`` the body is stable if its
+    kinetic energy is below ``ke_stable_j``. Gives up after ``valid_max_steps``. The body is
+    frozen before returning, as in the paper.
+    """
+    stack.freeze(True)
+    world.set_pose(body, pose)
+    world.set_static(body, False)
+    (x_min, y_min), (x_max, y_max) = stack.support.bounds_xy
+    top = stack.top_uid
+    client = world.client
+    step, position_of, contacts_of = (
+        client.stepSimulation,
+        client.getBasePositionAndOrientation,
+        client.getContactPoints,
+    )
+    uid, min_contacts, reach = body.uid, params.min_contacts, params.contact_distance_m
+    run = 0
+    result: Validity | None = None
+    for n in range(1, params.valid_max_steps + 1):
+        step()
+        x, y, _ = position_of(uid)[0]
+        if not (x_min <= x <= x_max and y_min <= y <= y_max):
+            result = Validity(False, "left_support", n, world.kinetic_energy(body))
+            break
+        touching = sum(1 for p in contacts_of(bodyA=uid, bodyB=top) if p[8] <= reach)
+        run = run + 1 if touching >= min_contacts else 0
+        if run >= params.lambda_steps:
+            energy = world.kinetic_energy(body)
+            stable = energy < params.ke_stable_j
+            result = Validity(stable, "stable" if stable else "moving", n, energy)
+            break
+    if result is None:
+        result = Validity(False, "step_cap", params.valid_max_steps, world.kinetic_energy(body))
+    world.set_static(body, True)
+    return result
+
+
+# -- cost_pose -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Cost:
+    """Outcome of :func:`cost_pose`.
+
+    Attributes
+    ----------
+    cost : float
+        beta1 / A + beta2 * E; ``inf`` when the support has no area.
+    support : SupportPolygon
+        The object's polygon of support S: its contact points, projected to x-y.
+    kinetic_energy_j : float
+        E, the object's kinetic energy at the end of the cost simulation.
+    pose : Pose
+        Where the object came to rest (the pose a plan records).
+    contacts : int
+        Contact points counted in S.
+    tower_shift_m : float
+        Largest movement of a tower body from its planned pose during the simulation.
+    """
+
+    cost: float
+    support: SupportPolygon
+    kinetic_energy_j: float
+    pose: Pose
+    contacts: int
+    tower_shift_m: float
+
+    @property
+    def support_area_m2(self) -> float:
+        return self.support.area_m2
+
+
+def pose_cost(area_m2: float, kinetic_energy_j: float, params: PaperParams) -> float:
+    """The paper's cost beta1 / A + beta2 * E (``inf`` when A is 0)."""
+    if area_m2 <= 0.0:
+        return math.inf
+    return params.beta1 / area_m2 + params.beta2 * kinetic_energy_j
+
+
+def cost_pose(
+    world: World,
+    stack: Stack,
+    candidate: Candidate,
+    pose: Pose,
+    *,
+    params: PaperParams,
+) -> Cost:
+    """How good is ``pose`` for the candidate? (section 4.2.4)
+
+    Sets the object to ``pose`` with its full definition, releases the tower (gravity on for
+    the stack and the object), simulates ``cost_steps`` steps, projects the object's contact
+    points with the top of the stack to x-y as its polygon of support S with area A (an object
+    that fell off the top has none: A = 0 and the cost is infinite), and takes its
+    kinetic energy E. Switches the object back to its convex definition (at its resting pose)
+    before returning. The tower is left released; the search restores it by snapshot.
+    """
+    body = candidate.activate("full", pose)
+    stack.freeze(False)
+    world.step(params.cost_steps)
+    points = world.contacts(body, stack.top_uid)
+    touching = points.distance <= params.contact_distance_m
+    support = SupportPolygon.from_points(points.position_on_b[touching])
+    energy = world.kinetic_energy(body)
+    rest = world.pose(body)
+    shift = stack.shift_m()
+    candidate.activate("convex", rest, dynamic=False)
+    return Cost(
+        cost=pose_cost(support.area_m2, energy, params),
+        support=support,
+        kinetic_energy_j=energy,
+        pose=rest,
+        contacts=int(touching.sum()),
+        tower_shift_m=shift,
+    )
+
+
+# -- next_best_pose_search -----------------------------------------------------------------
+@dataclass(frozen=True)
+class Trial:
+    """One candidate of a layer: the object, the sampled pose and what the tests said."""
+
+    object_index: int
+    sample: int
+    pose: Pose
+    validity: Validity
+    cost: Cost | None
+
+
+def try_candidate(
+    world: World,
+    stack: Stack,
+    candidate: Candidate,
+    *,
+    rng: np.random.Generator,
+    params: PaperParams,
+) -> tuple[Pose, Validity, Cost | None]:
+    """One iteration of the paper's inner loop: sample, test validity, cost it if valid.
+
+    Runs inside :meth:`World.snapshot`, so the world is exactly as before when it returns.
+    """
+    with world.snapshot():
+        pose = sample_pose(world, stack, candidate.body, rng=rng, params=params)
+        validity = valid_pose(world, stack, candidate.body, pose, params=params)
+        cost = cost_pose(world, stack, candidate, pose, params=params) if validity else None
+    return pose, validity, cost
+
+
+def _placement(obj: ObjectDef, trial: Trial, layer: int) -> Placement:
+    cost = trial.cost
+    assert cost is not None  # only costed trials are chosen
+    return Placement(
+        object_id=obj.id,
+        pose=cost.pose,
+        cost=cost.cost,
+        support_area_m2=cost.support_area_m2,
+        kinetic_energy_j=cost.kinetic_energy_j,
+        extra={
+            "layer": layer,
+            "sample": trial.sample,
+            "sampled_pose": trial.pose.to_dict(),
+            "support_polygon": cost.support.to_dict(),
+            "contacts": cost.contacts,
+            "tower_shift_m": cost.tower_shift_m,
+            "valid_steps": trial.validity.steps,
+            "valid_kinetic_energy_j": trial.validity.kinetic_energy_j,
+        },
+    )
+
+
+def search_layer(
+    levels: Sequence[Level],
+    objects: Sequence[ObjectDef],
+    *,
+    rng: np.random.Generator,
+    params: PaperParams,
+    simulation: SimParams | None = None,
+    layer: int = 0,
+    progress: ProgressCallback | None = None,
+) -> tuple[int | None, Trial | None, LayerRecord]:
+    """One pass of the paper's outer loop: every object, ``n_samples`` candidates each.
+
+    The layer's world is built fresh from ``levels`` (the tower, frozen, at its planned poses),
+    so what a layer computes depends on the tower and the random draws only. Each object is
+    loaded beside the tower while its candidates are tried and removed after.
+
+    Returns
+    -------
+    index : int or None
+        Index into ``objects`` of the chosen object (None if no candidate had a finite cost).
+    trial : Trial or None
+        The chosen candidate.
+    record : LayerRecord
+    """
+    start = time.perf_counter()
+    total = len(objects) * params.n_samples
+    best: Trial | None = None
+    best_index: int | None = None
+    least_cost = math.inf
+    tried = valid = 0
+    reasons: dict[str, int] = {}
+    with World(simulation) as world:
+        stack = Stack(world, levels, ground=ground_support(params.ground_half_width_m))
+        for index, obj in enumerate(objects):
+            with Candidate(world, obj) as candidate:
+                for sample in range(params.n_samples):
+                    pose, validity, cost = try_candidate(
+                        world, stack, candidate, rng=rng, params=params
+                    )
+                    tried += 1
+                    reasons[validity.reason] = reasons.get(validity.reason, 0) + 1
+                    if validity:
+                        valid += 1
+                        if cost is not None and cost.cost < least_cost:
+                            least_cost = cost.cost
+                            best = Trial(index, sample, pose, validity, cost)
+                            best_index = index
+                    if progress is not None:
+                        progress(
+                            ProgressEvent(
+                                layer=layer,
+                                candidates_tried=tried,
+                                candidates_total=total,
+                                best_cost=None if best is None else least_cost,
+                                placed=len(levels),
+                            )
+                        )
+    record = LayerRecord(
+        layer=layer,
+        candidates=tried,
+        valid=valid,
+        best_cost=None if best is None else least_cost,
+        chosen=None if best_index is None else objects[best_index].id,
+        seconds=time.perf_counter() - start,
+        extra={"outcomes": dict(sorted(reasons.items()))},
+    )
+    return best_index, best, record
+
+
+def next_best_pose_search(
+    objects: Sequence[ObjectDef],
+    *,
+    rng: np.random.Generator,
+    params: PaperParams | None = None,
+    simulation: SimParams | None = None,
+    progress: ProgressCallback | None = None,
+) -> PlanResult:
+    """The paper's greedy search (section 4.2.1).
+
+    Each layer tries ``n_samples`` random poses of every remaining object, keeps the valid one
+    of least cost and adds it to the tower; objects are used without replacement; the search
+    ends when no candidate of any remaining object is valid (or all are placed, or
+    ``max_layers`` is reached).
+
+    Parameters
+    ----------
+    objects : sequence of ObjectDef
+        The objects to stack, in the order the paper's loop visits them.
+    rng : numpy.random.Generator
+        Every random draw (the orientations) comes from it, in loop order.
+    params : PaperParams
+    simulation : SimParams
+    progress : callable, optional
+        Called with a :class:`ProgressEvent` after every candidate.
+    """
+    params = params or PaperParams()
+    start = time.perf_counter()
+    remaining = list(objects)
+    levels: list[Level] = []
+    placements: list[Placement] = []
+    trace: list[LayerRecord] = []
+    while True:
+        if not remaining:
+            status = Status.ALL_PLACED
+            break
+        if params.max_layers is not None and len(levels) >= params.max_layers:
+            status = Status.LIMIT_REACHED
+            break
+        layer = len(levels)
+        index, trial, record = search_layer(
+            levels,
+            remaining,
+            rng=rng,
+            params=params,
+            simulation=simulation,
+            layer=layer,
+            progress=progress,
+        )
+        trace.append(record)
+        if index is None or trial is None or trial.cost is None:
+            status = Status.NO_VALID_CANDIDATE
+            break
+        obj = remaining.pop(index)
+        placement = _placement(obj, trial, layer)
+        placements.append(placement)
+        levels.append(Level(obj=obj, pose=placement.pose, support=trial.cost.support))
+        log.info(
+            "layer %d: placed %s (cost %.4g, %d of %d candidates valid, %.1f s)",
+            layer,
+            obj.id,
+            placement.cost,
+            record.valid,
+            record.candidates,
+            record.seconds,
+        )
+    return PlanResult(
+        placements=tuple(placements),
+        status=status,
+        trace=tuple(trace),
+        planning_seconds=time.perf_counter() - start,
+    )
+
+
+class GreedyPlanner:
+    """The paper's planner behind the :class:`~stackplan.planning.base.Planner` interface."""
+
+    name = "greedy"
+
+    def __init__(
+        self, params: PaperParams | None = None, *, simulation: SimParams | None = None
+    ) -> None:
+        self.params = params or PaperParams()
+        self.simulation = simulation or SimParams()
+
+    def parameters(self) -> dict[str, Any]:
+        return self.params.to_dict()
+
+    def plan(
+        self,
+        objects: Sequence[ObjectDef],
+        *,
+        rng: np.random.Generator,
+        progress: ProgressCallback | None = None,
+    ) -> PlanResult:
+        return next_best_pose_search(
+            objects, rng=rng, params=self.params, simulation=self.simulation, progress=progress
+        )
+
+
+def _make_greedy(*, simulation: SimParams | None = None, **parameters: Any) -> GreedyPlanner:
+    return GreedyPlanner(PaperParams(**parameters), simulation=simulation)
+
+
+register_planner("greedy", _make_greedy)
