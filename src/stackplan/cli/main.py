@@ -18,7 +18,16 @@ from stackplan import __version__
 from stackplan.errors import StackplanError
 
 #: Subcommand modules, in the order ``stackplan --help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = (
+    "rocks",
+    "preprocess",
+    "verify",
+    "render",
+    "export",
+    "demo",
+    "experiment",
+    "report",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

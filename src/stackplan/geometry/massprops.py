@@ -85,3 +85,75 @@ def principal_frame(
         scan_from_object=scan_from_object,
     )
     return moved, props
+
+
+def close_mesh(
+    mesh: trimesh.Trimesh, *, name: str = "mesh", resolution: int = 64
+) -> tuple[trimesh.Trimesh, str, list[str]]:
+    """Repair a mesh so that its mass properties are defined, and say how.
+
+    Duplicate vertices are merged, degenerate and duplicate faces removed, the winding made
+    consistent with outward normals and small holes filled. A mesh still open after that (a
+    scan with a missing patch) is replaced by a closed surface reconstructed from samples of it
+    (:func:`stackplan.geometry.pointcloud.reconstruct_surface`), which closes the gap smoothly;
+    its mass properties are then those of that surface.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    name : str
+        Used in error messages and notes.
+    resolution : int
+        Grid cells along the largest extent for the open-mesh fallback.
+
+    Returns
+    -------
+    closed : trimesh.Trimesh
+    method : str
+        ``"closed-mesh"``, ``"closed-mesh (holes filled)"`` or
+        ``"reconstructed-surface (open mesh)"``.
+    notes : list of str
+        What was repaired.
+
+    Raises
+    ------
+    GeometryError
+        The mesh has (almost) no volume: all its vertices lie in one plane or on one line.
+    """
+    work = mesh.copy()
+    work.merge_vertices()
+    work.update_faces(work.nondegenerate_faces())
+    work.update_faces(work.unique_faces())
+    work.remove_unreferenced_vertices()
+    notes: list[str] = []
+    if len(work.faces) < 4:
+        raise GeometryError(f"{name}: zero volume (only {len(work.faces)} usable faces)")
+    centred = work.vertices - work.vertices.mean(axis=0)
+    spread = np.linalg.svd(centred, compute_uv=False)
+    extent = float(np.max(np.ptp(work.vertices, axis=0)))
+    thickness = float(np.ptp(centred @ np.linalg.svd(centred, full_matrices=False)[2][2]))
+    if spread[2] <= 1e-9 * max(spread[0], 1e-30) or thickness <= 1e-4 * extent:
+        raise GeometryError(f"{name}: zero volume (a flat or degenerate surface)")
+    trimesh.repair.fix_winding(work)
+    if work.is_watertight:
+        trimesh.repair.fix_inversion(work)
+        if work.volume > 0:
+            return work, "closed-mesh", notes
+    filled = work.copy()
+    if trimesh.repair.fill_holes(filled) and filled.is_watertight:
+        trimesh.repair.fix_normals(filled)
+        if filled.volume > 0:
+            notes.append("small holes were filled")
+            return filled, "closed-mesh (holes filled)", notes
+    from stackplan.geometry.pointcloud import reconstruct_surface
+
+    count = int(np.clip(work.area / (extent / resolution) ** 2 * 2, 2_000, 60_000))
+    samples, _ = trimesh.sample.sample_surface_even(work, count, seed=np.random.default_rng(0))
+    if len(samples) < 100:
+        samples, _ = trimesh.sample.sample_surface(work, count, seed=np.random.default_rng(0))
+    closed = reconstruct_surface(samples, resolution=resolution)
+    notes.append(
+        "the mesh is open (holes too large to fill); mass properties are those of a closed "
+        "surface reconstructed from samples of it"
+    )
+    return closed, "reconstructed-surface (open mesh)", notes

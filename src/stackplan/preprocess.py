@@ -1,0 +1,648 @@
+"""The geometric preprocessing pipeline (paper, section 3.1): one scan in, an objects set out.
+
+Stages, each a function of data in and data out:
+
+1. :func:`stackplan.geometry.scanio.read_scan` reads the scan (mesh or bare points) in metres;
+2. :func:`split_scene` turns it into object meshes: a point cloud is down-sampled, cleaned of
+   outliers, its ground plane removed (RANSAC), clustered and each cluster reconstructed into a
+   closed surface; a mesh scene is split into connected components and its ground slab or plane
+   dropped; pieces smaller than ``min_size_m`` are dropped and reported;
+3. :func:`process_object` repairs one mesh, computes its mass properties, moves it into its
+   object frame and decomposes it into coarse and fine convex parts (cached by a hash of the
+   mesh and the parameters, so an unchanged object is not decomposed again);
+4. :func:`preprocess_scan` runs 3 on all cores, writes every object folder and the manifest into
+   a temporary folder and moves it into place only when all is done.
+
+:func:`demo_objects` preprocesses the scene shipped with the package into a cache folder.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import os
+import shutil
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from importlib import resources
+from multiprocessing import get_all_start_methods, get_context
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import trimesh
+
+from stackplan import __version__
+from stackplan.assets import ObjectSet, load_object_set, write_manifest, write_object_folder
+from stackplan.assets.objectdef import DEFAULT_FRICTION, DEFAULT_RESTITUTION
+from stackplan.errors import GeometryError, ParameterError, StackplanError
+from stackplan.fileio import atomic_directory, atomic_write_bytes, sha256_file
+from stackplan.geometry import pointcloud
+from stackplan.geometry.decompose import DecompositionParams, decompose
+from stackplan.geometry.massprops import MassProperties, close_mesh, principal_frame
+from stackplan.geometry.scanio import Scan, read_scan
+from stackplan.geometry.split import Fragment, ground_component, split_components
+
+log = logging.getLogger(__name__)
+
+#: The demo scene shipped with the package (``stackplan rocks`` output, see data/README.md).
+DEMO_SCENE = "demo_rocks.obj"
+
+
+@dataclass(frozen=True)
+class ReconstructionParams:
+    """Point-cloud stages: down-sampling, outliers, ground plane, clustering, surface."""
+
+    voxel_m: float = field(
+        default=0.002, metadata={"help": "down-sampling cell size of a point cloud, metres"}
+    )
+    outlier_std_ratio: float = field(
+        default=3.0, metadata={"help": "outlier cut: mean neighbour distance above mean + k std"}
+    )
+    ground_threshold_m: float = field(
+        default=0.0025, metadata={"help": "RANSAC inlier distance of the ground plane, metres"}
+    )
+    ground_min_fraction: float = field(
+        default=0.2, metadata={"help": "smallest share of points that makes a plane the ground"}
+    )
+    ransac_iterations: int = field(default=300, metadata={"help": "RANSAC plane hypotheses"})
+    ransac_seed: int = field(default=0, metadata={"help": "seed of the RANSAC sampling"})
+    cluster_distance_m: float = field(
+        default=0.01, metadata={"help": "points closer than this belong to one object, metres"}
+    )
+    surface_resolution: int = field(
+        default=64, metadata={"help": "reconstruction grid cells along an object's extent"}
+    )
+
+    def __post_init__(self) -> None:
+        for key in ("voxel_m", "ground_threshold_m", "cluster_distance_m", "outlier_std_ratio"):
+            value = getattr(self, key)
+            if not np.isfinite(value) or value <= 0:
+                raise ParameterError(f"{key} must be positive, got {value}")
+        if not 0 < self.ground_min_fraction < 1:
+            raise ParameterError(
+                f"ground_min_fraction must be in (0, 1), got {self.ground_min_fraction}"
+            )
+        if self.ransac_iterations < 1 or not 8 <= self.surface_resolution <= 512:
+            raise ParameterError("ransac_iterations >= 1 and surface_resolution in 8..512")
+
+
+@dataclass(frozen=True)
+class PreprocessParams:
+    """Parameters of the whole pipeline; saved into every ``objects.json``."""
+
+    units: Literal["m", "cm", "mm"] = field(
+        default="m", metadata={"help": "unit of the scan's coordinates"}
+    )
+    density_kg_m3: float = field(default=2650.0, metadata={"help": "uniform density, kg/m^3"})
+    friction: float = field(default=DEFAULT_FRICTION, metadata={"help": "lateral friction"})
+    restitution: float = field(default=DEFAULT_RESTITUTION, metadata={"help": "restitution"})
+    min_size_m: float = field(
+        default=0.02, metadata={"help": "pieces whose largest extent is smaller are dropped"}
+    )
+    max_size_m: float = field(
+        default=5.0, metadata={"help": "an object larger than this is an error (wrong units?)"}
+    )
+    remove_ground: bool = field(
+        default=True, metadata={"help": "detect and drop a ground plane or slab"}
+    )
+    close_resolution: int = field(
+        default=64, metadata={"help": "grid cells of the closed surface of an open mesh"}
+    )
+    decomposition: DecompositionParams = field(default_factory=DecompositionParams)
+    reconstruction: ReconstructionParams = field(default_factory=ReconstructionParams)
+
+    def __post_init__(self) -> None:
+        if self.units not in ("m", "cm", "mm"):
+            raise ParameterError(f"units must be m, cm or mm, got {self.units!r}")
+        if not np.isfinite(self.density_kg_m3) or self.density_kg_m3 <= 0:
+            raise ParameterError(f"density must be positive, got {self.density_kg_m3}")
+        if not 0 <= self.friction <= 10 or not 0 <= self.restitution <= 1:
+            raise ParameterError("friction must be in [0, 10] and restitution in [0, 1]")
+        if not 0 <= self.min_size_m < self.max_size_m:
+            raise ParameterError(
+                f"need 0 <= min_size_m < max_size_m, got {self.min_size_m}, {self.max_size_m}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def object_key(self) -> dict[str, Any]:
+        """The parameters that change one object's definition (the cache key's part)."""
+        return {
+            "density_kg_m3": self.density_kg_m3,
+            "close_resolution": self.close_resolution,
+            "decomposition": self.decomposition.to_dict(),
+            "format": 1,
+        }
+
+
+@dataclass(frozen=True)
+class PreprocessEvent:
+    """Progress of a run: ``done`` of ``total`` objects finished in ``stage``."""
+
+    stage: str
+    done: int
+    total: int
+    object_id: str | None = None
+
+
+PreprocessProgress = Callable[[PreprocessEvent], None]
+
+
+@dataclass(frozen=True)
+class SceneObjects:
+    """What :func:`split_scene` found.
+
+    Attributes
+    ----------
+    meshes : list of trimesh.Trimesh
+        One mesh per object, scan frame, metres (a mesh piece may still be open).
+    dropped : list of Fragment
+        Pieces that did not become objects (ground, small fragments).
+    kind : str
+        ``"mesh"`` or ``"point-cloud"``.
+    ground : dict or None
+        How the ground was found (plane or component), if it was.
+    notes : list of str
+    """
+
+    meshes: list[trimesh.Trimesh]
+    dropped: list[Fragment]
+    kind: str
+    ground: dict | None
+    notes: list[str]
+
+
+@dataclass(frozen=True)
+class PreprocessResult:
+    """The outcome of :func:`preprocess_scan`.
+
+    Attributes
+    ----------
+    objects : ObjectSet
+        The written set, loaded back.
+    dropped : tuple of Fragment
+    reused : tuple of str
+        Ids of objects taken from the cache instead of being decomposed again.
+    """
+
+    objects: ObjectSet
+    dropped: tuple[Fragment, ...]
+    reused: tuple[str, ...]
+
+    @property
+    def root(self) -> Path:
+        return self.objects.root
+
+
+def _fragment(index: int, reason: str, vertices: np.ndarray) -> Fragment:
+    extent = float(np.max(np.ptp(vertices, axis=0))) if len(vertices) else 0.0
+    centroid = vertices.mean(axis=0) if len(vertices) else np.zeros(3)
+    return Fragment(index, reason, extent, centroid, len(vertices))
+
+
+def _check_size(scan: Scan, size: float, what: str, params: PreprocessParams) -> None:
+    if size > params.max_size_m:
+        raise GeometryError(
+            f"{scan.path}: {what} is {size:.4g} m across, larger than max_size_m "
+            f"{params.max_size_m} m; are --units right (got {params.units!r})?"
+        )
+
+
+def split_mesh_scene(scan: Scan, params: PreprocessParams) -> SceneObjects:
+    """Connected components of a mesh scan; ground and small pieces dropped."""
+    components = split_components(scan.mesh())
+    dropped: list[Fragment] = []
+    ground = None
+    skip: set[int] = set()
+    if params.remove_ground:
+        index = ground_component(components)
+        if index is not None:
+            skip.add(index)
+            dropped.append(_fragment(index, "ground", components[index].vertices))
+            ground = {"method": "flat component under the others", "component": index}
+    meshes = []
+    for index, part in enumerate(components):
+        if index in skip:
+            continue
+        size = float(np.max(part.extents))
+        if size < params.min_size_m:
+            dropped.append(_fragment(index, "below size threshold", part.vertices))
+            continue
+        _check_size(scan, size, f"object {len(meshes)}", params)
+        meshes.append(part)
+    return SceneObjects(meshes, dropped, "mesh", ground, [])
+
+
+def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
+    """Objects reconstructed from a bare point cloud (see :mod:`stackplan.geometry.pointcloud`)."""
+    rp = params.reconstruction
+    rng = np.random.default_rng(rp.ransac_seed)
+    _check_size(scan, float(np.max(np.ptp(scan.vertices, axis=0))), "the scan", params)
+    points = pointcloud.voxel_downsample(scan.vertices, rp.voxel_m)
+    if len(points) < 20:
+        raise GeometryError(f"{scan.path}: too few distinct points ({len(points)}) to use")
+    keep = pointcloud.remove_outliers(points, std_ratio=rp.outlier_std_ratio)
+    notes = [f"{np.count_nonzero(~keep)} outlier points removed"]
+    points = points[keep]
+    plane = None
+    ground = None
+    dropped: list[Fragment] = []
+    if params.remove_ground:
+        candidate, inliers = pointcloud.fit_plane_ransac(
+            points, rng, threshold_m=rp.ground_threshold_m, iterations=rp.ransac_iterations
+        )
+        fraction = float(np.mean(inliers))
+        if fraction >= rp.ground_min_fraction:
+            plane = candidate
+            below = candidate.height(points) < 0
+            dropped.append(_fragment(-1, "ground", points[inliers]))
+            points = points[~inliers & ~below]
+            ground = {"method": "RANSAC plane", "inlier_fraction": fraction, **plane.to_dict()}
+            notes.append(f"{np.count_nonzero(below & ~inliers)} points below the ground removed")
+    labels = pointcloud.cluster_points(points, distance_m=rp.cluster_distance_m)
+    meshes = []
+    for label in range(int(labels.max()) + 1 if len(labels) else 0):
+        cluster = points[labels == label]
+        size = float(np.max(np.ptp(cluster, axis=0)))
+        if size < params.min_size_m or len(cluster) < 50:
+            dropped.append(_fragment(label, "below size threshold", cluster))
+            continue
+        _check_size(scan, size, f"object {len(meshes)}", params)
+        surface = pointcloud.reconstruct_surface(
+            cluster,
+            resolution=rp.surface_resolution,
+            ground=plane,
+            ground_band_m=0.6 * rp.ground_threshold_m,
+        )
+        meshes.append(surface)
+    return SceneObjects(meshes, dropped, "point-cloud", ground, notes)
+
+
+def split_scene(scan: Scan, params: PreprocessParams) -> SceneObjects:
+    """Object meshes of a scan (mesh or point cloud); raises if none is left."""
+    if scan.is_point_cloud:
+        found = split_point_cloud(scan, params)
+    else:
+        found = split_mesh_scene(scan, params)
+    if not found.meshes:
+        raise GeometryError(
+            f"{scan.path}: no object above the size threshold ({params.min_size_m} m); "
+            f"{len(found.dropped)} pieces dropped"
+        )
+    return found
+
+
+# ----------------------------------------------------------------------------- one object
+
+
+@dataclass(frozen=True)
+class ObjectResult:
+    """One processed object, in its object frame.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        The closed full mesh.
+    convex_parts, fine_parts : list of trimesh.Trimesh
+    props : MassProperties
+    notes : list of str
+    seconds : float
+        Time spent computing it (0 when it came from the cache).
+    """
+
+    mesh: trimesh.Trimesh
+    convex_parts: list[trimesh.Trimesh]
+    fine_parts: list[trimesh.Trimesh]
+    props: MassProperties
+    notes: list[str]
+    seconds: float
+
+
+def object_hash(mesh: trimesh.Trimesh, params: PreprocessParams) -> str:
+    """SHA-256 of an object's input mesh (vertices and faces) and the parameters that shape its
+    definition."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
+    digest.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
+    digest.update(json.dumps(params.object_key(), sort_keys=True).encode())
+    return digest.hexdigest()
+
+
+def process_object(
+    mesh: trimesh.Trimesh, params: PreprocessParams, *, name: str = "object"
+) -> ObjectResult:
+    """Repair, mass properties, object frame and both convex decompositions of one mesh."""
+    import time
+
+    start = time.perf_counter()
+    closed, method, notes = close_mesh(mesh, name=name, resolution=params.close_resolution)
+    moved, props = principal_frame(closed, params.density_kg_m3, name=name)
+    props = MassProperties(**{**asdict(props), "method": method})
+    coarse = decompose(moved, params.decomposition, level="coarse", name=name)
+    fine = decompose(moved, params.decomposition, level="fine", name=name)
+    return ObjectResult(moved, coarse, fine, props, notes, time.perf_counter() - start)
+
+
+def _pack(result: ObjectResult) -> bytes:
+    arrays: dict[str, np.ndarray] = {"mesh_v": result.mesh.vertices, "mesh_f": result.mesh.faces}
+    for level, parts in (("convex", result.convex_parts), ("fine", result.fine_parts)):
+        for index, part in enumerate(parts):
+            arrays[f"{level}_{index:03d}_v"] = part.vertices
+            arrays[f"{level}_{index:03d}_f"] = part.faces
+    props = result.props
+    info = {
+        "props": {k: np.asarray(v).tolist() for k, v in asdict(props).items()},
+        "notes": result.notes,
+        "seconds": result.seconds,
+        "parts": {"convex": len(result.convex_parts), "fine": len(result.fine_parts)},
+    }
+    arrays["info"] = np.frombuffer(json.dumps(info).encode(), dtype=np.uint8)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def _unpack(data: bytes) -> ObjectResult:
+    with np.load(io.BytesIO(data)) as arrays:
+        info = json.loads(arrays["info"].tobytes().decode())
+
+        def mesh(prefix: str) -> trimesh.Trimesh:
+            return trimesh.Trimesh(arrays[f"{prefix}_v"], arrays[f"{prefix}_f"], process=False)
+
+        parts = {
+            level: [mesh(f"{level}_{i:03d}") for i in range(info["parts"][level])]
+            for level in ("convex", "fine")
+        }
+        full = mesh("mesh")
+    raw = info["props"]
+    props = MassProperties(
+        volume_m3=float(raw["volume_m3"]),
+        mass_kg=float(raw["mass_kg"]),
+        density_kg_m3=float(raw["density_kg_m3"]),
+        center_of_mass_m=np.asarray(raw["center_of_mass_m"]),
+        inertia_diagonal_kg_m2=np.asarray(raw["inertia_diagonal_kg_m2"]),
+        scan_from_object=np.asarray(raw["scan_from_object"]),
+        method=str(raw["method"]),
+    )
+    return ObjectResult(full, parts["convex"], parts["fine"], props, info["notes"], 0.0)
+
+
+def _cached_or_computed(job: tuple) -> tuple[str, bool, float]:
+    """Worker: the object's result from the cache, or computed and stored there.
+
+    Returns (object id, came from cache, seconds). The object folder is written by the caller.
+    """
+    object_id, vertices, faces, params, cache_file = job
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    path = Path(cache_file)
+    if path.is_file():
+        try:
+            _unpack(path.read_bytes())
+            return object_id, True, 0.0
+        except (OSError, ValueError, KeyError, json.JSONDecodeError):
+            log.warning("%s: unreadable cache entry, recomputing", path)
+    result = process_object(mesh, params, name=object_id)
+    atomic_write_bytes(path, _pack(result))
+    return object_id, False, result.seconds
+
+
+def default_cache_dir() -> Path:
+    """``$STACKPLAN_CACHE`` if set, else ``~/.cache/stackplan``."""
+    env = os.environ.get("STACKPLAN_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "stackplan"
+
+
+def _write_object(
+    folder: Path,
+    object_id: str,
+    result: ObjectResult,
+    *,
+    scan: Scan,
+    scan_sha256: str,
+    input_sha256: str,
+    params: PreprocessParams,
+    source_kind: str,
+) -> None:
+    decomposition = {
+        "method": params.decomposition.decomposer,
+        "convex": params.decomposition.describe("coarse"),
+        "full": params.decomposition.describe("fine"),
+        "parameters": params.decomposition.to_dict(),
+    }
+    write_object_folder(
+        folder,
+        object_id=object_id,
+        mesh=result.mesh,
+        convex_parts=result.convex_parts,
+        fine_parts=result.fine_parts,
+        props=result.props,
+        friction=params.friction,
+        restitution=params.restitution,
+        metadata={
+            "source": {
+                "scan": str(scan.path),
+                "scan_sha256": scan_sha256,
+                "kind": source_kind,
+                "units": params.units,
+            },
+            "input_sha256": input_sha256,
+            "decomposition": decomposition,
+            "notes": result.notes,
+            "stackplan_version": __version__,
+        },
+    )
+
+
+def preprocess_scan(
+    scan_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    params: PreprocessParams = PreprocessParams(),
+    *,
+    workers: int | None = None,
+    cache_dir: str | os.PathLike[str] | None = None,
+    overwrite: bool = False,
+    progress: PreprocessProgress | None = None,
+) -> PreprocessResult:
+    """Preprocess one scan into an objects set at ``out_dir``.
+
+    Parameters
+    ----------
+    scan_path : path-like
+        ``.obj`` (mesh or vertices only), ``.ply`` or ``.stl``.
+    out_dir : path-like
+        The objects set's folder; replaced as a whole when the run succeeds.
+    params : PreprocessParams
+    workers : int or None
+        Worker processes for the per-object stage; None or 0 = all cores, 1 = in this process.
+    cache_dir : path-like or None
+        Where per-object results are cached (default :func:`default_cache_dir` / ``objects``).
+    overwrite : bool
+        Replace an existing, non-empty ``out_dir``.
+    progress : callable or None
+        Called with a :class:`PreprocessEvent` after each stage and each object.
+
+    Returns
+    -------
+    PreprocessResult
+
+    Raises
+    ------
+    InputFileError, GeometryError, ParameterError
+        One-line messages naming the scan and the problem.
+    """
+    scan_path, out_dir = Path(scan_path), Path(out_dir)
+    if out_dir.exists() and any(out_dir.iterdir()) and not overwrite:
+        raise ParameterError(f"{out_dir}: exists and is not empty; pass --overwrite to replace it")
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "objects"
+
+    def report(stage: str, done: int, total: int, object_id: str | None = None) -> None:
+        if progress is not None:
+            progress(PreprocessEvent(stage, done, total, object_id))
+
+    scan = read_scan(scan_path, units=params.units)
+    scan_sha256 = sha256_file(scan_path)
+    report("read", 1, 1)
+    found = split_scene(scan, params)
+    report("split", 1, 1)
+    for fragment in found.dropped:
+        log.info(
+            "%s: dropped piece %d (%s, %.3g m)",
+            scan_path,
+            fragment.index,
+            fragment.reason,
+            fragment.size_m,
+        )
+    ids = [f"obj_{index:03d}" for index in range(len(found.meshes))]
+    hashes = [object_hash(mesh, params) for mesh in found.meshes]
+    jobs = [
+        (object_id, mesh.vertices, mesh.faces, params, str(cache / f"{digest}.npz"))
+        for object_id, mesh, digest in zip(ids, found.meshes, hashes, strict=True)
+    ]
+    total = len(jobs)
+    if not workers:
+        workers = os.cpu_count() or 1
+    reused: list[str] = []
+    done = 0
+    report("objects", 0, total)
+    if workers <= 1 or total == 1:
+        outcomes = map(_cached_or_computed, jobs)
+        pool = None
+    else:
+        # fork: no import guard needed in the caller's script; the workers touch no threads
+        method = "fork" if "fork" in get_all_start_methods() else "spawn"
+        pool = ProcessPoolExecutor(max_workers=min(workers, total), mp_context=get_context(method))
+        outcomes = pool.map(_cached_or_computed, jobs)
+    try:
+        for object_id, from_cache, _ in outcomes:
+            if from_cache:
+                reused.append(object_id)
+            done += 1
+            report("objects", done, total, object_id)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    with atomic_directory(out_dir) as tmp:
+        for object_id, digest, job in zip(ids, hashes, jobs, strict=True):
+            result = _unpack(Path(job[4]).read_bytes())
+            _write_object(
+                tmp / object_id,
+                object_id,
+                result,
+                scan=scan,
+                scan_sha256=scan_sha256,
+                input_sha256=digest,
+                params=params,
+                source_kind=found.kind,
+            )
+        write_manifest(
+            tmp,
+            ids,
+            metadata={
+                "source": {
+                    "scan": str(scan_path),
+                    "scan_sha256": scan_sha256,
+                    "kind": found.kind,
+                    "units": params.units,
+                },
+                "parameters": params.to_dict(),
+                "ground": found.ground,
+                "dropped": [fragment.to_dict() for fragment in found.dropped],
+                "notes": found.notes,
+                "stackplan_version": __version__,
+            },
+        )
+    report("write", 1, 1)
+    return PreprocessResult(load_object_set(out_dir), tuple(found.dropped), tuple(reused))
+
+
+# ----------------------------------------------------------------------------- the demo
+
+
+def demo_scene_path() -> Path:
+    """The demo scene shipped with the package."""
+    return Path(str(resources.files("stackplan") / "data" / DEMO_SCENE))
+
+
+def demo_params() -> PreprocessParams:
+    """The parameters :func:`demo_objects` uses (the defaults)."""
+    return PreprocessParams()
+
+
+def demo_objects(
+    cache_dir: str | os.PathLike[str] | None = None,
+    *,
+    progress: PreprocessProgress | None = None,
+    workers: int | None = None,
+) -> Path:
+    """Preprocess the shipped demo scene once and return its objects-set folder.
+
+    The set lives under ``cache_dir`` (default :func:`default_cache_dir`) in a folder named by
+    the scene's hash and the parameters' hash, so a second call returns at once.
+    """
+    root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    scene = demo_scene_path()
+    params = demo_params()
+    key = hashlib.sha256(
+        (sha256_file(scene) + json.dumps(params.to_dict(), sort_keys=True)).encode()
+    ).hexdigest()[:16]
+    out = root / "demo" / key
+    if (out / "objects.json").is_file():
+        try:
+            load_object_set(out)
+            return out
+        except StackplanError as exc:  # a damaged cache is rebuilt, never trusted
+            log.warning("%s: damaged demo cache (%s); rebuilding", out, exc)
+            shutil.rmtree(out, ignore_errors=True)
+    preprocess_scan(
+        scene,
+        out,
+        params,
+        workers=workers,
+        cache_dir=root / "objects",
+        overwrite=True,
+        progress=progress,
+    )
+    return out
+
+
+__all__: Sequence[str] = (
+    "DEMO_SCENE",
+    "ObjectResult",
+    "PreprocessEvent",
+    "PreprocessParams",
+    "PreprocessResult",
+    "ReconstructionParams",
+    "SceneObjects",
+    "default_cache_dir",
+    "demo_objects",
+    "demo_scene_path",
+    "object_hash",
+    "preprocess_scan",
+    "process_object",
+    "split_scene",
+)
