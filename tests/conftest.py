@@ -38,3 +38,34 @@ def wedge(size: float = 0.1) -> trimesh.Trimesh:
         dtype=float,
     )
     return trimesh.convex.convex_hull(points)
+
+
+@pytest.fixture(scope="session")
+def rock_set(tmp_path_factory) -> ObjectSet:
+    """Five small generated rocks (6 to 12 cm: slab, boulder, elongated, angular, slab),
+    preprocessed once per session by the real pipeline with fast decomposition settings
+    (CoACD threshold 0.05, 30 tree-search iterations); a few seconds to build."""
+    from stackplan.geometry.decompose import DecompositionParams
+    from stackplan.geometry.rocks import RockParams, SceneParams, scene_file_bytes
+    from stackplan.preprocess import PreprocessParams, preprocess_scan
+
+    root = tmp_path_factory.mktemp("rock_set")
+    scan = root / "rocks.obj"
+    scan.write_bytes(
+        scene_file_bytes(
+            SceneParams(count=5, min_size_m=0.06, max_size_m=0.12),
+            seed=3,
+            suffix=".obj",
+            rock_params=RockParams(subdivisions=2),
+        )
+    )
+    params = PreprocessParams(
+        decomposition=DecompositionParams(
+            coacd_fine_threshold=0.05,
+            coacd_mcts_iterations=30,
+            coacd_resolution=1000,
+            coacd_preprocess_resolution=30,
+        )
+    )
+    result = preprocess_scan(scan, root / "objects", params, workers=1, cache_dir=root / "cache")
+    return result.objects
