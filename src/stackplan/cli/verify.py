@@ -1,0 +1,103 @@
+"""``stackplan verify PLAN``: build the tower in physics as a robot would and say if it stands.
+
+Exit status: 0 when the check ran, whether or not the tower stands (the output says which);
+2 for bad input. With ``--check`` a tower that does not stand exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.errors import ParameterError
+from stackplan.fileio import atomic_write_json, dumps_json
+from stackplan.planning.planfile import load_plan, load_plan_objects
+from stackplan.verify import VerifyParams, VerifyReport, verify_plan
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "verify",
+        help="check in physics that a planned tower stands",
+        description=(
+            "Build the plan's tower with every object dynamic (nothing frozen), placing the "
+            "objects one at a time in plan order at their target poses and letting each settle, "
+            "then simulate a few more seconds. Report per object how far it moved and turned "
+            "since its release, and whether the tower stands. With --noise-mm/--noise-deg the "
+            "build is repeated --trials times with random placement errors and the standing "
+            "rate is reported. Exit 0 whether or not the tower stands (2 on bad input; with "
+            "--check, 1 when it does not stand)."
+        ),
+    )
+    parser.add_argument("plan", type=Path, help="plan file (stackplan plan --out)")
+    parser.add_argument(
+        "--objects", type=Path, default=None, help="objects set folder (default: the plan's)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the placement errors")
+    parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    parser.add_argument("--out", type=Path, default=None, help="also write the report here")
+    parser.add_argument("--check", action="store_true", help="exit 1 when the tower does not stand")
+    add_dataclass_arguments(parser.add_argument_group("verification"), VerifyParams)
+    parser.set_defaults(func=run)
+
+
+def report_lines(report: VerifyReport, *, source: str) -> list[str]:
+    """The human-readable report: one row per object, then the verdict."""
+    p = report.params
+    lines = [
+        f"verify {source}: {report.count} objects, {p.definition} definition, "
+        f"settle {p.settle_s:g} s after each, hold {p.hold_s:g} s; "
+        f"limits {p.displacement_mm:g} mm, {p.rotation_deg:g} deg, {p.speed_mm_s:g} mm/s",
+        f"  {'#':>2}  {'object':<16} {'moved mm':>9} {'drop mm':>8} {'slide mm':>9} "
+        f"{'turn deg':>9} {'speed mm/s':>10}  result",
+    ]
+    for m in report.objects:
+        lines.append(
+            f"  {m.index:>2}  {m.object_id:<16} {m.displacement_mm:>9.2f} {m.drop_mm:>8.2f} "
+            f"{m.slide_mm:>9.2f} {m.rotation_deg:>9.2f} {m.final_speed_mm_s:>10.2f}  "
+            f"{m.failure or 'ok'}"
+        )
+    if report.stands:
+        lines.append(f"the tower stands (height {report.height_m:.3f} m)")
+    else:
+        failed = ", ".join(f"{m.object_id} {m.failure}" for m in report.failures)
+        lines.append(f"the tower does NOT stand: {failed}")
+    if report.standing_rate is not None:
+        standing = sum(t.stands for t in report.trials)
+        lines.append(
+            f"with placement noise {p.noise_mm:g} mm, {p.noise_deg:g} deg: standing rate "
+            f"{report.standing_rate:.2f} ({standing}/{len(report.trials)} trials, "
+            f"seed {report.seed})"
+        )
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    params = dataclass_from_args(VerifyParams, args)
+    if args.seed < 0:
+        raise ParameterError(f"--seed must be >= 0, got {args.seed}")
+    plan = load_plan(args.plan)
+    _, objects = load_plan_objects(plan, args.objects, source=str(args.plan))
+    total = 1 + (params.trials if params.noisy else 0)
+    with tqdm(total=total, unit="build", desc="verify", file=sys.stderr, leave=False) as bar:
+
+        def progress(done: int, _total: int) -> None:
+            bar.n = done
+            bar.refresh()
+
+        report = verify_plan(plan, objects, params, rng=args.seed, progress=progress)
+    data = report.to_dict()
+    data["plan"]["path"] = str(args.plan)
+    if args.out is not None:
+        atomic_write_json(args.out, data)
+    if args.json:
+        sys.stdout.write(dumps_json(data))
+    else:
+        print("\n".join(report_lines(report, source=str(args.plan))))
+        if args.out is not None:
+            print(f"wrote {args.out}")
+    return 1 if args.check and not report.stands else 0

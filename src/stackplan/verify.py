@@ -1,0 +1,443 @@
+"""Whole-tower verification: the judge of every planner in this project.
+
+A plan is executed the way a robot would execute it: every object dynamic (nothing is frozen,
+unlike the planners' validity tests), placed one at a time in plan order at its target pose,
+released at rest, and left to settle before the next one comes. After the last object the
+tower is simulated for a few more seconds. Each object is then judged by how far it moved from
+where it was released:
+
+* **fell**: its centre of mass dropped more than ``displacement_mm``;
+* **tipped**: it turned more than ``rotation_deg``;
+* **slid**: its centre of mass moved more than ``displacement_mm`` horizontally;
+* **moving**: at the end it still moves faster than ``speed_mm_s``.
+
+The motions are the largest seen at any checkpoint (after each object's settling time and at
+the end), so an object that falls early and comes to rest somewhere is caught. The tower
+*stands* when no object fails.
+
+With placement noise (``noise_mm``, ``noise_deg``) the build is repeated ``trials`` times with
+random placement errors, each trial from its own child of the given generator, and the
+*standing rate* is the fraction of trials in which the tower stands. A placement error that
+would put an object inside the tower is resolved as a robot would: the object is lowered only
+until it touches (:func:`stackplan.physics.clearance.lift_clear`).
+
+Verification uses the precise ``full`` definition of every object by default and the physics
+parameters recorded in the plan.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from stackplan.assets.objectdef import ObjectDef
+from stackplan.errors import ParameterError, PlanFileError
+from stackplan.physics.clearance import lift_clear
+from stackplan.physics.pose import Pose
+from stackplan.physics.world import Body, SimParams, World
+from stackplan.planning.planfile import Plan
+
+log = logging.getLogger(__name__)
+
+REPORT_FORMAT = "stackplan.verify"
+REPORT_VERSION = 1
+
+#: Called after the nominal build and after each noise trial with (done, total).
+VerifyProgress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class VerifyParams:
+    """How a plan is executed and judged.
+
+    Attributes
+    ----------
+    definition : {"full", "convex"}
+        Collision definition of every object ("full" is the precise one).
+    settle_s : float
+        Simulated time after each release before the next object is placed.
+    hold_s : float
+        Simulated time after the last object.
+    displacement_mm : float
+        An object whose centre of mass drops or moves horizontally farther than this since its
+        release has fallen or slid.
+    rotation_deg : float
+        An object that turns farther than this since its release has tipped.
+    speed_mm_s : float
+        An object whose fastest point (centre-of-mass speed plus angular speed times its half
+        diagonal) moves faster than this at the end is still moving.
+    penetration_mm : float
+        A released object that penetrates the tower or the ground deeper than this is raised
+        until it does not (a robot cannot push an object into another).
+    noise_mm : float
+        Standard deviation of the horizontal placement error along x and along y.
+    noise_deg : float
+        Standard deviation of each component of the rotation error (a rotation vector in the
+        world frame), degrees.
+    trials : int
+        Number of noisy builds when ``noise_mm`` or ``noise_deg`` is positive.
+    """
+
+    definition: Literal["full", "convex"] = field(
+        default="full", metadata={"help": "collision definition of every object"}
+    )
+    settle_s: float = field(default=1.0, metadata={"help": "simulated seconds after each release"})
+    hold_s: float = field(default=3.0, metadata={"help": "simulated seconds after the last object"})
+    displacement_mm: float = field(
+        default=10.0, metadata={"help": "largest allowed drop or slide of an object, mm"}
+    )
+    rotation_deg: float = field(
+        default=10.0, metadata={"help": "largest allowed rotation of an object, degrees"}
+    )
+    speed_mm_s: float = field(
+        default=5.0, metadata={"help": "largest allowed speed of any object at the end, mm/s"}
+    )
+    penetration_mm: float = field(
+        default=1.0, metadata={"help": "deeper penetrations at release are lifted clear, mm"}
+    )
+    noise_mm: float = field(
+        default=0.0, metadata={"help": "std of the horizontal placement error, mm"}
+    )
+    noise_deg: float = field(
+        default=0.0, metadata={"help": "std of each rotation-error component, degrees"}
+    )
+    trials: int = field(default=20, metadata={"help": "noisy builds when noise is given"})
+
+    def __post_init__(self) -> None:
+        if self.definition not in ("full", "convex"):
+            raise ParameterError(f"definition must be 'full' or 'convex', got {self.definition!r}")
+        for name in ("settle_s", "hold_s", "displacement_mm", "rotation_deg", "speed_mm_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be positive, got {value}")
+        for name in ("penetration_mm", "noise_mm", "noise_deg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ParameterError(f"{name} must be >= 0, got {value}")
+        if self.trials < 1:
+            raise ParameterError(f"trials must be >= 1, got {self.trials}")
+
+    @property
+    def noisy(self) -> bool:
+        return self.noise_mm > 0 or self.noise_deg > 0
+
+
+@dataclass(frozen=True)
+class ObjectMotion:
+    """How one object of the tower moved during a build.
+
+    Distances are millimetres, angles degrees, all measured from the pose at release and the
+    largest seen at any checkpoint, except the ``*_from_plan`` values (final pose against the
+    planned one) and ``final_speed_mm_s``.
+    """
+
+    index: int
+    object_id: str
+    displacement_mm: float
+    drop_mm: float
+    slide_mm: float
+    rotation_deg: float
+    final_speed_mm_s: float
+    lift_mm: float
+    offset_from_plan_mm: float
+    rotation_from_plan_deg: float
+    failure: str | None
+
+    @property
+    def stands(self) -> bool:
+        return self.failure is None
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One noisy build. A trial stops at the first failure, so ``placed`` may be short."""
+
+    index: int
+    stands: bool
+    placed: int
+    failed_object: str | None
+    failure: str | None
+    max_displacement_mm: float
+    max_rotation_deg: float
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """Result of :func:`verify_plan`.
+
+    ``objects`` describes the nominal build (no placement error); ``trials`` and
+    ``standing_rate`` are empty and ``None`` without noise.
+    """
+
+    stands: bool
+    objects: tuple[ObjectMotion, ...]
+    height_m: float
+    params: VerifyParams
+    simulation: SimParams
+    seed: int | None
+    standing_rate: float | None = None
+    trials: tuple[TrialResult, ...] = ()
+    seconds: float = 0.0
+    plan: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def count(self) -> int:
+        return len(self.objects)
+
+    @property
+    def failures(self) -> tuple[ObjectMotion, ...]:
+        return tuple(m for m in self.objects if not m.stands)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": REPORT_FORMAT,
+            "version": REPORT_VERSION,
+            "stands": self.stands,
+            "standing_rate": self.standing_rate,
+            "count": self.count,
+            "height_m": self.height_m,
+            "seed": self.seed,
+            "plan": dict(self.plan),
+            "parameters": asdict(self.params),
+            "simulation": asdict(self.simulation),
+            "objects": [asdict(m) for m in self.objects],
+            "trials": [asdict(t) for t in self.trials],
+            "seconds": self.seconds,
+        }
+
+
+def simulation_from_plan(plan: Plan, *, source: str = "plan") -> SimParams:
+    """The physics parameters recorded in ``plan`` (defaults for those it does not record)."""
+    known = {f.name for f in dataclasses.fields(SimParams)}
+    values = {k: v for k, v in plan.simulation.items() if k in known}
+    unknown = sorted(set(plan.simulation) - known)
+    if unknown:
+        log.warning("%s: ignoring unknown simulation keys %s", source, ", ".join(unknown))
+    try:
+        return SimParams(**values)
+    except (TypeError, ParameterError) as exc:
+        raise PlanFileError(f"{source}: bad simulation parameters ({exc})") from None
+
+
+@dataclass(frozen=True)
+class _Build:
+    motions: tuple[ObjectMotion, ...]
+    height_m: float
+
+
+def _rotation_deg(a: Rotation, b: Rotation) -> float:
+    return float(np.degrees((a * b.inv()).magnitude()))
+
+
+def _classify(
+    drop_mm: float, slide_mm: float, rotation_deg: float, speed_mm_s: float, p: VerifyParams
+) -> str | None:
+    if drop_mm > p.displacement_mm:
+        return "fell"
+    if rotation_deg > p.rotation_deg:
+        return "tipped"
+    if slide_mm > p.displacement_mm:
+        return "slid"
+    if speed_mm_s > p.speed_mm_s:
+        return "moving"
+    return None
+
+
+def _build(
+    plan: Plan,
+    objects: Sequence[ObjectDef],
+    params: VerifyParams,
+    simulation: SimParams,
+    *,
+    errors: Sequence[tuple[np.ndarray, Rotation]] | None = None,
+    stop_on_failure: bool = False,
+) -> _Build:
+    """Place the plan's objects one at a time and measure how each moves.
+
+    ``errors`` gives each placement's (horizontal offset (3,) m, rotation error) or ``None``
+    for the nominal build. With ``stop_on_failure`` the build ends at the first checkpoint
+    where an object has failed (enough for a standing rate).
+    """
+    settle_steps = max(1, round(params.settle_s / simulation.time_step_s))
+    hold_steps = max(1, round(params.hold_s / simulation.time_step_s))
+    tolerance_m = params.penetration_mm / 1000.0
+    n = len(objects)
+    released: list[Pose] = []
+    lifts: list[float] = []
+    bodies: list[Body] = []
+    worst = np.zeros((n, 3))  # drop, slide, rotation (mm, mm, deg) per object
+
+    with World(simulation) as world:
+
+        def checkpoint() -> bool:
+            """Update the worst motions; True when some object has failed."""
+            failed = False
+            for i, body in enumerate(bodies):
+                pose = world.pose(body)
+                delta = pose.position - released[i].position
+                drop = max(0.0, -delta[2]) * 1000.0
+                slide = float(np.hypot(delta[0], delta[1])) * 1000.0
+                turn = _rotation_deg(pose.rotation, released[i].rotation)
+                worst[i] = np.maximum(worst[i], [drop, slide, turn])
+                failed |= _classify(*worst[i], 0.0, params) is not None
+            return failed
+
+        for index, (placement, obj) in enumerate(zip(plan.placements, objects, strict=True)):
+            target = placement.pose
+            if errors is not None:
+                offset, turn = errors[index]
+                target = Pose.from_rotation(target.position + offset, turn * target.rotation)
+            body = world.add(obj, definition=params.definition, pose=target)
+            lift = lift_clear(world, body, tolerance_m=tolerance_m)
+            bodies.append(body)
+            released.append(world.pose(body))
+            lifts.append(lift)
+            world.step(settle_steps)
+            if checkpoint() and stop_on_failure:
+                finished = False
+                break
+        else:
+            world.step(hold_steps)
+            checkpoint()
+            finished = True
+
+        motions = []
+        for i, body in enumerate(bodies):
+            pose = world.pose(body)
+            linear, angular = world.velocity(body)
+            half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
+            speed = (np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0
+            drop, slide, turn = (float(v) for v in worst[i])
+            displacement = float(np.linalg.norm(pose.position - released[i].position)) * 1000.0
+            planned = plan.placements[i].pose
+            motions.append(
+                ObjectMotion(
+                    index=i,
+                    object_id=body.obj.id,
+                    displacement_mm=max(displacement, math.hypot(drop, slide)),
+                    drop_mm=drop,
+                    slide_mm=slide,
+                    rotation_deg=turn,
+                    final_speed_mm_s=float(speed),
+                    lift_mm=lifts[i] * 1000.0,
+                    offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position))
+                    * 1000.0,
+                    rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
+                    # a build stopped early is mid-motion: only its final state says "moving"
+                    failure=_classify(drop, slide, turn, speed if finished else 0.0, params),
+                )
+            )
+        height = max((float(world.aabb(b)[1, 2]) for b in bodies), default=0.0)
+    return _Build(motions=tuple(motions), height_m=height)
+
+
+def placement_errors(
+    count: int, params: VerifyParams, rng: np.random.Generator
+) -> list[tuple[np.ndarray, Rotation]]:
+    """Random placement errors for ``count`` objects.
+
+    Returns, per object, a horizontal offset ((3,) float, metres, z = 0) with each of x and y
+    drawn from N(0, noise_mm) and a rotation error whose rotation vector (world frame) has each
+    component drawn from N(0, noise_deg).
+    """
+    offsets = np.zeros((count, 3))
+    offsets[:, :2] = rng.normal(0.0, params.noise_mm / 1000.0, size=(count, 2))
+    rotvecs = rng.normal(0.0, np.radians(params.noise_deg), size=(count, 3))
+    return [(offsets[i], Rotation.from_rotvec(rotvecs[i])) for i in range(count)]
+
+
+def verify_plan(
+    plan: Plan,
+    objects: Sequence[ObjectDef],
+    params: VerifyParams | None = None,
+    *,
+    rng: np.random.Generator | int | None = None,
+    progress: VerifyProgress | None = None,
+) -> VerifyReport:
+    """Build ``plan`` in physics as a robot would and judge whether the tower stands.
+
+    Parameters
+    ----------
+    plan : Plan
+    objects : sequence of ObjectDef
+        The definition of each placement, in plan order
+        (:func:`stackplan.planning.planfile.load_plan_objects` gives them, hash-checked).
+    params : VerifyParams, optional
+    rng : numpy.random.Generator or int, optional
+        Source of the placement errors; an int is a seed (written into the report). Required
+        when ``params`` asks for noise.
+    progress : callable, optional
+        ``progress(done, total)`` after the nominal build and after each noisy trial.
+
+    Returns
+    -------
+    VerifyReport
+        Its ``standing_rate`` is ``None`` without noise.
+    """
+    params = params or VerifyParams()
+    if len(objects) != plan.count:
+        raise ParameterError(f"the plan has {plan.count} steps but {len(objects)} objects given")
+    for placement, obj in zip(plan.placements, objects, strict=True):
+        if placement.object_id != obj.id:
+            raise ParameterError(
+                f"step object {placement.object_id!r} was given definition {obj.id!r}"
+            )
+    seed = int(rng) if isinstance(rng, int | np.integer) else None
+    if params.noisy and rng is None:
+        raise ParameterError("placement noise needs a random generator or seed")
+    generator = np.random.default_rng(rng if rng is not None else 0)
+    simulation = simulation_from_plan(plan)
+    total = 1 + (params.trials if params.noisy else 0)
+    started = time.perf_counter()
+
+    nominal = _build(plan, objects, params, simulation)
+    if progress is not None:
+        progress(1, total)
+
+    trials: list[TrialResult] = []
+    if params.noisy:
+        for index, child in enumerate(generator.spawn(params.trials)):
+            errors = placement_errors(plan.count, params, child)
+            build = _build(plan, objects, params, simulation, errors=errors, stop_on_failure=True)
+            failed = next((m for m in build.motions if not m.stands), None)
+            trials.append(
+                TrialResult(
+                    index=index,
+                    stands=failed is None and len(build.motions) == plan.count,
+                    placed=len(build.motions),
+                    failed_object=failed.object_id if failed else None,
+                    failure=failed.failure if failed else None,
+                    max_displacement_mm=max((m.displacement_mm for m in build.motions), default=0),
+                    max_rotation_deg=max((m.rotation_deg for m in build.motions), default=0.0),
+                )
+            )
+            if progress is not None:
+                progress(index + 2, total)
+
+    return VerifyReport(
+        stands=all(m.stands for m in nominal.motions),
+        objects=nominal.motions,
+        height_m=nominal.height_m,
+        params=params,
+        simulation=simulation,
+        seed=seed,
+        standing_rate=(sum(t.stands for t in trials) / len(trials)) if trials else None,
+        trials=tuple(trials),
+        seconds=time.perf_counter() - started,
+        plan={
+            "planner": plan.planner,
+            "seed": plan.seed,
+            "count": plan.count,
+            "height_m": plan.height_m,
+            "objects_root": plan.objects_root,
+            "manifest_sha256": plan.manifest_sha256,
+        },
+    )
