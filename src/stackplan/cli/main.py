@@ -21,6 +21,7 @@ from stackplan.errors import StackplanError
 COMMAND_MODULES: tuple[str, ...] = (
     "rocks",
     "preprocess",
+    "plan",
     "verify",
     "render",
     "export",

@@ -131,6 +131,11 @@ class World:
         self.params = params or SimParams()
         with _quiet_stdout():
             self._client = BulletClient(connection_mode=pybullet.DIRECT)
+        self._closed = False
+        self._populate()
+
+    def _populate(self) -> None:
+        """Set the engine parameters and create the ground: the state of a new world."""
         c = self._client
         c.setGravity(0.0, 0.0, -self.params.gravity_m_s2)
         c.setTimeStep(self.params.time_step_s)
@@ -146,7 +151,15 @@ class World:
         self._bodies: dict[int, Body] = {}
         self._static: set[int] = set()
         self._vertices: dict[int, np.ndarray] = {}
-        self._closed = False
+
+    def reset(self) -> None:
+        """Empty the world: as new (the engine is rebuilt), but without reconnecting.
+
+        Every body is removed and every saved state is dropped; a world after ``reset()``
+        evolves exactly as a freshly constructed one, and costs far less than a new client.
+        """
+        self.client.resetSimulation()
+        self._populate()
 
     # -- lifetime -------------------------------------------------------------------------
     @property

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -113,7 +113,7 @@ class PaperParams:
         default=0.5, metadata={"help": "half width of the ground square the first object uses"}
     )
     max_layers: int | None = field(
-        default=None, metadata={"help": "stop after this many objects (default: no limit)"}
+        default=None, metadata={"help": "stop after this many objects (None: no limit)"}
     )
 
     def __post_init__(self) -> None:
@@ -169,6 +169,29 @@ def sample_orientation(rng: np.random.Generator, mode: Orientation = "euler") ->
     raise ParameterError(f"orientation must be 'euler' or 'so3', got {mode!r}")
 
 
+def pose_above(
+    world: World,
+    stack: Stack,
+    body: Body,
+    rotation: Rotation,
+    *,
+    params: PaperParams,
+) -> Pose:
+    """The closed-form position of section 4.2.2 for a given orientation; nothing is moved.
+
+    The centre of mass goes over the geometric centroid of the stack's polygon of support and
+    the lowest point of the body's axis-aligned bounding box ``epsilon_m`` above the top of the
+    stack's bounding box. Both boxes are exact boxes of the collision shapes, and each shape is
+    taken grown by the engine's collision margin, so the pose never touches the stack.
+    """
+    vertices = world.collision_vertices(body)
+    lowest = float((vertices @ rotation.as_matrix().T)[:, 2].min())
+    margin = world.params.collision_margin_m
+    x, y = stack.support.centroid_xy
+    z = stack.top_z + margin + params.epsilon_m + margin - lowest
+    return Pose.from_rotation([x, y, z], rotation)
+
+
 def sample_pose(
     world: World,
     stack: Stack,
@@ -177,21 +200,13 @@ def sample_pose(
     rng: np.random.Generator,
     params: PaperParams,
 ) -> Pose:
-    """Sample a pose of ``body`` above ``tower`` (section 4.2.2); the body is not moved.
+    """Sample a pose of ``body`` above ``stack`` (section 4.2.2); the body is not moved.
 
-    The orientation is drawn first; then the closed-form position: the centre of mass over the
-    geometric centroid of the tower's polygon of support, and the lowest point of the body's
-    axis-aligned bounding box ``epsilon_m`` above the top of the tower's bounding box. Both
-    boxes are exact boxes of the collision shapes, grown by the engine's collision margin, so
-    the sampled pose never touches the tower.
+    The orientation is drawn first (:func:`sample_orientation`), then the position follows in
+    closed form (:func:`pose_above`).
     """
     rotation = sample_orientation(rng, params.orientation)
-    vertices = world.collision_vertices(body)
-    lowest = float((vertices @ rotation.as_matrix().T)[:, 2].min())
-    margin = world.params.collision_margin_m
-    x, y = stack.support.centroid_xy
-    z = stack.top_z + margin + params.epsilon_m + margin - lowest
-    return Pose.from_rotation([x, y, z], rotation)
+    return pose_above(world, stack, body, rotation, params=params)
 
 
 # -- valid_pose ----------------------------------------------------------------------------
@@ -357,13 +372,31 @@ def cost_pose(
 # -- next_best_pose_search -----------------------------------------------------------------
 @dataclass(frozen=True)
 class Trial:
-    """One candidate of a layer: the object, the sampled pose and what the tests said."""
+    """One candidate: the sampled pose and what the validity test and the cost said."""
 
-    object_index: int
     sample: int
     pose: Pose
     validity: Validity
     cost: Cost | None
+
+
+def evaluate_candidate(
+    world: World,
+    stack: Stack,
+    candidate: Candidate,
+    pose: Pose,
+    *,
+    params: PaperParams,
+) -> tuple[Validity, Cost | None]:
+    """Test ``pose`` for the candidate: :func:`valid_pose`, then :func:`cost_pose` if valid.
+
+    Runs inside :meth:`World.snapshot`, so the world is exactly as before when it returns and
+    the result depends only on the world's state, the candidate and ``pose``.
+    """
+    with world.snapshot():
+        validity = valid_pose(world, stack, candidate.body, pose, params=params)
+        cost = cost_pose(world, stack, candidate, pose, params=params) if validity else None
+    return validity, cost
 
 
 def try_candidate(
@@ -374,14 +407,9 @@ def try_candidate(
     rng: np.random.Generator,
     params: PaperParams,
 ) -> tuple[Pose, Validity, Cost | None]:
-    """One iteration of the paper's inner loop: sample, test validity, cost it if valid.
-
-    Runs inside :meth:`World.snapshot`, so the world is exactly as before when it returns.
-    """
-    with world.snapshot():
-        pose = sample_pose(world, stack, candidate.body, rng=rng, params=params)
-        validity = valid_pose(world, stack, candidate.body, pose, params=params)
-        cost = cost_pose(world, stack, candidate, pose, params=params) if validity else None
+    """One iteration of the paper's inner loop: sample a pose, then evaluate it."""
+    pose = sample_pose(world, stack, candidate.body, rng=rng, params=params)
+    validity, cost = evaluate_candidate(world, stack, candidate, pose, params=params)
     return pose, validity, cost
 
 
@@ -407,21 +435,59 @@ def _placement(obj: ObjectDef, trial: Trial, layer: int) -> Placement:
     )
 
 
+def evaluate_object(
+    levels: Sequence[Level],
+    obj: ObjectDef,
+    rotations: Sequence[Rotation],
+    *,
+    params: PaperParams,
+    simulation: SimParams | None = None,
+    world: World | None = None,
+    on_trial: Callable[[Trial], None] | None = None,
+) -> list[Trial]:
+    """All candidates of one object on one stack: the paper's inner loop over samples.
+
+    The world (``world`` after :meth:`World.reset`, or a new one) holds the stack (frozen, at
+    its planned poses) and the object; each orientation becomes a pose by :func:`pose_above`
+    and is evaluated in turn, each inside a snapshot. The result depends on the arguments only
+    (an empty world, nothing random), so objects can be evaluated in any order or in parallel
+    with the same outcome. The engine keeps bookkeeping that a restored state does not undo
+    (the order of its contact manifolds), which is why every object starts from an empty world.
+    ``on_trial`` is called after each candidate (for progress displays).
+    """
+    if world is None:
+        with World(simulation) as fresh:
+            return evaluate_object(
+                levels, obj, rotations, params=params, world=fresh, on_trial=on_trial
+            )
+    world.reset()
+    trials = []
+    stack = Stack(world, levels, ground=ground_support(params.ground_half_width_m))
+    with Candidate(world, obj) as candidate:
+        for sample, rotation in enumerate(rotations):
+            pose = pose_above(world, stack, candidate.body, rotation, params=params)
+            validity, cost = evaluate_candidate(world, stack, candidate, pose, params=params)
+            trials.append(Trial(sample, pose, validity, cost))
+            if on_trial is not None:
+                on_trial(trials[-1])
+    return trials
+
+
 def search_layer(
     levels: Sequence[Level],
     objects: Sequence[ObjectDef],
     *,
     rng: np.random.Generator,
     params: PaperParams,
-    simulation: SimParams | None = None,
+    world: World,
     layer: int = 0,
     progress: ProgressCallback | None = None,
 ) -> tuple[int | None, Trial | None, LayerRecord]:
     """One pass of the paper's outer loop: every object, ``n_samples`` candidates each.
 
-    The layer's world is built fresh from ``levels`` (the tower, frozen, at its planned poses),
-    so what a layer computes depends on the tower and the random draws only. Each object is
-    loaded beside the tower while its candidates are tried and removed after.
+    The orientations are drawn from ``rng`` object by object, sample by sample, as the paper's
+    loop draws them; each object is then evaluated by :func:`evaluate_object`. The candidate of
+    least finite cost wins (ties go to the first, as ``cost < least_cost`` in the paper).
 
     Returns
     -------
@@ -437,33 +503,31 @@ def search_layer(
     best_index: int | None = None
     least_cost = math.inf
     tried = valid = 0
-    reasons: dict[str, int] = {}
-    with World(simulation) as world:
-        stack = Stack(world, levels, ground=ground_support(params.ground_half_width_m))
-        for index, obj in enumerate(objects):
-            with Candidate(world, obj) as candidate:
-                for sample in range(params.n_samples):
-                    pose, validity, cost = try_candidate(
-                        world, stack, candidate, rng=rng, params=params
+    outcomes: dict[str, int] = {}
+    for index, obj in enumerate(objects):
+        rotations = [sample_orientation(rng, params.orientation) for _ in range(params.n_samples)]
+
+        def judge(trial: Trial, index: int = index) -> None:
+            nonlocal tried, valid, least_cost, best, best_index
+            tried += 1
+            outcomes[trial.validity.reason] = outcomes.get(trial.validity.reason, 0) + 1
+            if trial.validity:
+                valid += 1
+                if trial.cost is not None and trial.cost.cost < least_cost:
+                    least_cost = trial.cost.cost
+                    best, best_index = trial, index
+            if progress is not None:
+                progress(
+                    ProgressEvent(
+                        layer=layer,
+                        candidates_tried=tried,
+                        candidates_total=total,
+                        best_cost=None if best is None else least_cost,
+                        placed=len(levels),
                     )
-                    tried += 1
-                    reasons[validity.reason] = reasons.get(validity.reason, 0) + 1
-                    if validity:
-                        valid += 1
-                        if cost is not None and cost.cost < least_cost:
-                            least_cost = cost.cost
-                            best = Trial(index, sample, pose, validity, cost)
-                            best_index = index
-                    if progress is not None:
-                        progress(
-                            ProgressEvent(
-                                layer=layer,
-                                candidates_tried=tried,
-                                candidates_total=total,
-                                best_cost=None if best is None else least_cost,
-                                placed=len(levels),
-                            )
-                        )
+                )
+
+        evaluate_object(levels, obj, rotations, params=params, world=world, on_trial=judge)
     record = LayerRecord(
         layer=layer,
         candidates=tried,
@@ -471,7 +535,7 @@ def search_layer(
         best_cost=None if best is None else least_cost,
         chosen=None if best_index is None else objects[best_index].id,
         seconds=time.perf_counter() - start,
-        extra={"outcomes": dict(sorted(reasons.items()))},
+        extra={"outcomes": dict(sorted(outcomes.items()))},
     )
     return best_index, best, record
 
@@ -508,40 +572,42 @@ def next_best_pose_search(
     levels: list[Level] = []
     placements: list[Placement] = []
     trace: list[LayerRecord] = []
-    while True:
-        if not remaining:
-            status = Status.ALL_PLACED
-            break
-        if params.max_layers is not None and len(levels) >= params.max_layers:
-            status = Status.LIMIT_REACHED
-            break
-        layer = len(levels)
-        index, trial, record = search_layer(
-            levels,
-            remaining,
-            rng=rng,
-            params=params,
-            simulation=simulation,
-            layer=layer,
-            progress=progress,
-        )
-        trace.append(record)
-        if index is None or trial is None or trial.cost is None:
-            status = Status.NO_VALID_CANDIDATE
-            break
-        obj = remaining.pop(index)
-        placement = _placement(obj, trial, layer)
-        placements.append(placement)
-        levels.append(Level(obj=obj, pose=placement.pose, support=trial.cost.support))
-        log.info(
-            "layer %d: placed %s (cost %.4g, %d of %d candidates valid, %.1f s)",
-            layer,
-            obj.id,
-            placement.cost,
-            record.valid,
-            record.candidates,
-            record.seconds,
-        )
+    status = Status.NO_VALID_CANDIDATE
+    with World(simulation) as world:
+        while True:
+            if not remaining:
+                status = Status.ALL_PLACED
+                break
+            if params.max_layers is not None and len(levels) >= params.max_layers:
+                status = Status.LIMIT_REACHED
+                break
+            layer = len(levels)
+            index, trial, record = search_layer(
+                levels,
+                remaining,
+                rng=rng,
+                params=params,
+                world=world,
+                layer=layer,
+                progress=progress,
+            )
+            trace.append(record)
+            if index is None or trial is None or trial.cost is None:
+                status = Status.NO_VALID_CANDIDATE
+                break
+            obj = remaining.pop(index)
+            placement = _placement(obj, trial, layer)
+            placements.append(placement)
+            levels.append(Level(obj=obj, pose=placement.pose, support=trial.cost.support))
+            log.info(
+                "layer %d: placed %s (cost %.4g, %d of %d candidates valid, %.1f s)",
+                layer,
+                obj.id,
+                placement.cost,
+                record.valid,
+                record.candidates,
+                record.seconds,
+            )
     return PlanResult(
         placements=tuple(placements),
         status=status,

@@ -35,8 +35,8 @@ class TqdmProgress:
         bar = self._bar
         if event.layer != self._layer:
             self._layer = event.layer
+            bar.set_description(f"layer {event.layer + 1}", refresh=False)
             bar.reset(total=event.candidates_total)
-            bar.set_description(f"layer {event.layer + 1}")
         best = "-" if event.best_cost is None else f"{event.best_cost:.4g}"
         bar.set_postfix(best_cost=best, placed=event.placed, refresh=False)
         bar.update(event.candidates_tried - bar.n)
