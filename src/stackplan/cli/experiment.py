@@ -168,10 +168,11 @@ def run(args: argparse.Namespace) -> int:
         bar.set_postfix(running=state.running, left=state.left, failed=state.failed, refresh=False)
         bar.refresh()
 
-    # a `kill` (SIGTERM) stops the sweep as Ctrl-C does: workers end, finished runs are kept
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)
     executor = make_executor(args.executor, workers=args.workers, address=args.address)
+    # a `kill` (SIGTERM) stops the sweep as Ctrl-C does: workers end, finished runs are kept
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         summary = run_sweep(
             config,
@@ -183,6 +184,8 @@ def run(args: argparse.Namespace) -> int:
             progress=progress,
         )
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         if bar is not None:
             bar.close()
     where = f"{summary.executor} ({summary.slots} slots)" if summary.ran else "nothing to run"
