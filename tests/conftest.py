@@ -69,3 +69,63 @@ def rock_set(tmp_path_factory) -> ObjectSet:
     )
     result = preprocess_scan(scan, root / "objects", params, workers=1, cache_dir=root / "cache")
     return result.objects
+
+
+@pytest.fixture
+def make_plan():
+    """Build a :class:`Plan` from (object id, Pose) steps that a test computed itself.
+
+    ``make_plan(object_set, [(id, pose), ...])``; the plan records the set's root and hashes
+    like a planner's plan, so it can be saved, loaded and verified.
+    """
+    from stackplan.planning.base import Placement, Status
+    from stackplan.planning.planfile import Plan
+
+    def build(object_set: ObjectSet, steps, *, planner: str = "manual", seed: int = 0) -> Plan:
+        placements = []
+        top = 0.0
+        for object_id, pose in steps:
+            obj = object_set.get(object_id)
+            corners = np.array(
+                [
+                    [x, y, z]
+                    for x in obj.bounds_m[:, 0]
+                    for y in obj.bounds_m[:, 1]
+                    for z in obj.bounds_m[:, 2]
+                ]
+            )
+            top = max(top, float(pose.transform_points(corners)[:, 2].max()))
+            placements.append(
+                Placement(object_id, pose, cost=0.0, support_area_m2=0.0, kinetic_energy_j=0.0)
+            )
+        return Plan(
+            placements=tuple(placements),
+            planner=planner,
+            parameters={},
+            simulation={},
+            seed=seed,
+            status=Status.ALL_PLACED,
+            objects_root=str(object_set.root),
+            manifest_sha256=object_set.manifest_sha256,
+            object_hashes={o.id: o.sha256 for o in object_set},
+            height_m=top,
+            planning_seconds=0.0,
+        )
+
+    return build
+
+
+@pytest.fixture
+def box_stack_plan(box_set, make_plan):
+    """``box_stack_plan([dx0, dx1, ...])``: the boxes of ``box_set`` stacked resting on each
+    other, box ``i`` shifted ``dx_i`` metres along x (plan order = bottom to top)."""
+    from stackplan.physics import Pose
+
+    def build(offsets_x, **kwargs):
+        steps = [
+            (obj.id, Pose([dx, 0.0, 0.025 + 0.05 * i], [0.0, 0.0, 0.0, 1.0]))
+            for i, (obj, dx) in enumerate(zip(box_set, offsets_x, strict=False))
+        ]
+        return make_plan(box_set, steps, **kwargs)
+
+    return build

@@ -1,0 +1,183 @@
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from stackplan.errors import ParameterError, PlanFileError
+from stackplan.physics import Pose
+from stackplan.verify import (
+    VerifyParams,
+    placement_errors,
+    simulation_from_plan,
+    verify_plan,
+)
+
+NOISE = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=6)
+
+
+def objects_of(plan, object_set):
+    return [object_set.get(i) for i in plan.object_ids]
+
+
+def test_a_plain_box_stack_stands_and_nobody_moves(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0] * 5)
+    report = verify_plan(plan, objects_of(plan, box_set))
+    assert report.stands
+    assert report.count == 5
+    assert report.standing_rate is None
+    for motion in report.objects:
+        assert motion.failure is None
+        assert motion.displacement_mm < 2.0
+        assert motion.rotation_deg < 2.0
+        assert motion.lift_mm == 0.0
+    assert report.height_m == pytest.approx(0.25, abs=2e-3)
+
+
+def test_a_box_hanging_off_the_edge_fails(box_set, box_stack_plan):
+    # the top box's centre of mass 2 cm beyond the edge of the one below
+    plan = box_stack_plan([0.0, 0.0, 0.07])
+    report = verify_plan(plan, objects_of(plan, box_set))
+    assert not report.stands
+    base, middle, top = report.objects
+    assert base.stands and middle.stands
+    assert top.failure == "fell"
+    assert top.drop_mm > 20.0
+    assert top.rotation_deg > 45.0
+    assert [m.object_id for m in report.failures] == [top.object_id]
+
+
+def placed(obj, world_from_mesh: Rotation, xy, *, bottom_z: float = 0.0) -> Pose:
+    """The pose that turns ``obj``'s input mesh by ``world_from_mesh``, puts its centre of mass
+    over ``xy`` and its lowest point at ``bottom_z`` (object frames are principal frames, so
+    the input mesh's axes are ``scan_from_object``'s)."""
+    scan_from_object = np.asarray(obj.metadata["scan_from_object"], dtype=float)
+    rotation = world_from_mesh * Rotation.from_matrix(scan_from_object[:3, :3])
+    lowest = (obj.load_mesh().vertices @ rotation.as_matrix().T)[:, 2].min()
+    return Pose.from_rotation([xy[0], xy[1], bottom_z - lowest], rotation)
+
+
+def test_a_stick_tilted_past_its_base_tips_over(make_set, make_plan):
+    objects = make_set({"stick": trimesh.creation.box([0.02, 0.02, 0.2])})
+    # tilted 10 degrees, a 2 x 2 x 20 cm stick has its centre of mass beyond its base corner
+    pose = placed(objects.get("stick"), Rotation.from_euler("y", 10, degrees=True), [0, 0])
+    report = verify_plan(make_plan(objects, [("stick", pose)]), list(objects))
+    assert not report.stands
+    assert report.objects[0].rotation_deg > 60.0
+
+
+def test_a_box_on_a_steep_slope_slides_off(make_set, make_plan):
+    size = 0.1
+    prism = trimesh.convex.convex_hull(
+        [[0, 0, 0], [size, 0, 0], [0, 0, size], [0, size, 0], [size, size, 0], [0, size, size]]
+    )  # slope x + z = size: 45 degrees, steeper than friction 0.4 holds
+    objects = make_set({"slope": prism, "cube": trimesh.creation.box([0.04, 0.04, 0.04])})
+    slope = Pose.from_matrix(np.asarray(objects.get("slope").metadata["scan_from_object"]))
+    normal = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
+    centre = np.array([size / 2, size / 2, size / 2]) + 0.0201 * normal
+    cube = placed(
+        objects.get("cube"),
+        Rotation.from_euler("y", 45, degrees=True),
+        centre[:2],
+        bottom_z=centre[2] - 0.02 * np.sqrt(2),
+    )
+    report = verify_plan(make_plan(objects, [("slope", slope), ("cube", cube)]), list(objects))
+    base, top = report.objects
+    assert base.stands
+    assert not top.stands
+    assert top.slide_mm > 20.0
+
+
+def test_placement_inside_the_tower_is_lifted_clear_like_a_robot_would(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.0])
+    sunk = dataclasses.replace(
+        plan.placements[1], pose=plan.placements[1].pose.translated([0.0, 0.0, -0.005])
+    )
+    plan = dataclasses.replace(plan, placements=(plan.placements[0], sunk))
+    report = verify_plan(plan, objects_of(plan, box_set))
+    assert report.objects[1].lift_mm == pytest.approx(5.0, abs=1.0)
+    assert report.stands
+
+
+def test_noise_keeps_a_centred_stack_standing(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.0, 0.0])
+    report = verify_plan(plan, objects_of(plan, box_set), NOISE, rng=3)
+    assert report.stands
+    assert report.standing_rate == 1.0
+    assert len(report.trials) == NOISE.trials
+    assert report.seed == 3
+    # the placement errors really happened: objects moved while settling from them
+    assert max(t.max_displacement_mm for t in report.trials) > 0.5
+
+
+def test_noise_topples_a_marginal_overhang_sometimes(box_set, box_stack_plan):
+    # centre of mass 3 mm inside the edge: stands as planned, not with 3 mm placement errors
+    plan = box_stack_plan([0.0, 0.047])
+    params = VerifyParams(noise_mm=3.0, noise_deg=1.0, trials=8)
+    report = verify_plan(plan, objects_of(plan, box_set), params, rng=0)
+    assert report.stands
+    assert report.standing_rate < 1.0
+    fallen = [t for t in report.trials if not t.stands]
+    assert all(t.failed_object == plan.placements[1].object_id for t in fallen)
+
+
+def test_same_seed_same_report_and_errors_follow_the_generator(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.04])
+    objects = objects_of(plan, box_set)
+    params = VerifyParams(noise_mm=3.0, noise_deg=2.0, trials=3)
+    first = verify_plan(plan, objects, params, rng=5).to_dict()
+    second = verify_plan(plan, objects, params, rng=5).to_dict()
+    first.pop("seconds"), second.pop("seconds")
+    assert first == second
+    a = placement_errors(4, params, np.random.default_rng(1))
+    b = placement_errors(4, params, np.random.default_rng(2))
+    assert not np.allclose(a[0][0], b[0][0])
+    assert all(offset[2] == 0.0 for offset, _ in a)
+
+
+def test_report_is_one_json_object_with_stands_and_standing_rate(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.0])
+    params = VerifyParams(noise_mm=1.0, trials=2)
+    data = json.loads(
+        json.dumps(verify_plan(plan, objects_of(plan, box_set), params, rng=0).to_dict())
+    )
+    assert data["format"] == "stackplan.verify"
+    assert data["stands"] is True
+    assert 0.0 <= data["standing_rate"] <= 1.0
+    assert data["seed"] == 0
+    assert data["parameters"]["noise_mm"] == 1.0
+    assert data["simulation"]["time_step_s"] == pytest.approx(1 / 240)
+    assert [o["object_id"] for o in data["objects"]] == list(plan.object_ids)
+
+
+def test_an_empty_plan_trivially_stands(box_set, make_plan):
+    report = verify_plan(make_plan(box_set, []), [])
+    assert report.stands and report.count == 0 and report.height_m == 0.0
+
+
+def test_bad_calls_raise_parameter_errors(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.0])
+    objects = objects_of(plan, box_set)
+    with pytest.raises(ParameterError, match="needs a random generator or seed"):
+        verify_plan(plan, objects, NOISE)
+    with pytest.raises(ParameterError, match="2 steps but 1 objects"):
+        verify_plan(plan, objects[:1])
+    with pytest.raises(ParameterError, match="was given definition"):
+        verify_plan(plan, objects[::-1])
+    with pytest.raises(ParameterError, match="displacement_mm must be positive"):
+        VerifyParams(displacement_mm=0.0)
+    with pytest.raises(ParameterError, match="trials must be >= 1"):
+        VerifyParams(trials=0)
+    with pytest.raises(ParameterError, match="definition must be"):
+        VerifyParams(definition="mesh")
+
+
+def test_simulation_parameters_come_from_the_plan(box_stack_plan):
+    plan = box_stack_plan([0.0])
+    custom = dataclasses.replace(plan, simulation={"time_step_s": 0.002, "future_key": 1})
+    assert simulation_from_plan(custom).time_step_s == 0.002
+    broken = dataclasses.replace(plan, simulation={"time_step_s": -1.0})
+    with pytest.raises(PlanFileError, match="bad simulation parameters"):
+        simulation_from_plan(broken)
