@@ -165,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
                 dynamic_ncols=True,
             )
         bar.n = state.skipped + state.done + state.failed
-        bar.set_postfix(running=state.running, left=state.left, failed=state.failed, refresh=False)
+        counts = {"running": state.running, "left": state.left, "failed": state.failed}
+        bar.set_postfix(counts, refresh=False)
         bar.refresh()
 
     executor = make_executor(args.executor, workers=args.workers, address=args.address)

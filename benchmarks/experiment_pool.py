@@ -1,0 +1,100 @@
+"""Speed-up of the experiment process pool over one worker, on the same sweep and seeds.
+
+Runs one small sweep of the paper's greedy planner once per worker count (each into its own
+temporary results file, nothing resumed), then prints the wall time, the throughput, the speed-up
+over the first worker count, and whether the results are identical to the first run's (they must
+be: every run's subset and seeds derive from the base seed, not from the worker that runs it).
+
+    python benchmarks/experiment_pool.py --objects out/rocks30 --workers 1,2
+
+The machine may be shared: the load average before and after each measurement is printed with
+it, so a disturbed measurement can be recognised.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from stackplan.experiments.config import PlannerEntry, SweepConfig
+from stackplan.experiments.executors import PoolExecutor, available_cores
+from stackplan.experiments.runner import run_sweep
+
+TIMING = ("planning_seconds", "verify_seconds", "wall_seconds", "worker", "finished_at")
+
+
+def comparable(records) -> list[dict]:
+    rows = [{k: v for k, v in r.to_dict().items() if k not in TIMING} for r in records]
+    return sorted(rows, key=lambda row: row["run_key"])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", default="demo", help="objects folder, or 'demo'")
+    parser.add_argument("--workers", default=f"1,{available_cores()}", help="worker counts")
+    parser.add_argument("--n-objects", type=int, default=6, help="objects per run")
+    parser.add_argument("--n-samples", type=int, default=5, help="samples per object")
+    parser.add_argument("--repeats", type=int, default=8, help="runs")
+    parser.add_argument("--seed", type=int, default=0, help="base seed")
+    args = parser.parse_args()
+    objects = args.objects if args.objects == "demo" else str(Path(args.objects).resolve())
+    config = SweepConfig(
+        name="bench",
+        objects=objects,
+        planners=(PlannerEntry("greedy", "greedy", {"n_samples": args.n_samples}),),
+        n_objects=args.n_objects,
+        repeats=args.repeats,
+        base_seed=args.seed,
+    )
+    counts = [int(w) for w in args.workers.split(",")]
+    rows = []
+    reference = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for workers in counts:
+            load_before = os.getloadavg()[0]
+            started = time.perf_counter()
+            summary = run_sweep(
+                config,
+                results_path=Path(tmp) / f"w{workers}.jsonl",
+                executor=PoolExecutor(workers),
+                save_plans=False,
+            )
+            wall = time.perf_counter() - started
+            result = comparable(summary.records)
+            reference = reference if reference is not None else (wall, result)
+            rows.append(
+                (
+                    workers,
+                    summary.ran,
+                    wall,
+                    60 * summary.ran / wall,
+                    reference[0] / wall,
+                    result == reference[1],
+                    sum(r.planning_seconds for r in summary.records),
+                    load_before,
+                    os.getloadavg()[0],
+                )
+            )
+    print(
+        f"sweep: {args.repeats} runs of greedy, n_objects={args.n_objects}, "
+        f"n_samples={args.n_samples}, base seed {args.seed}, objects {args.objects}; "
+        f"{available_cores()} cores"
+    )
+    header = (
+        "| workers | runs | wall (s) | runs/min | speed-up | identical | planning sum (s) "
+        "| load before | load after |"
+    )
+    print(header)
+    print("|---:|---:|---:|---:|---:|---|---:|---:|---:|")
+    for w, n, wall, rate, speedup, same, planning, before, after in rows:
+        print(
+            f"| {w} | {n} | {wall:.1f} | {rate:.2f} | {speedup:.2f} | {'yes' if same else 'NO'} "
+            f"| {planning:.1f} | {before:.1f} | {after:.1f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
