@@ -1,0 +1,92 @@
+"""``stackplan demo`` on a tiny stand-in for the demo rocks (the real run takes minutes)."""
+
+import json
+
+import pytest
+from PIL import Image
+
+import stackplan.cli.demo as demo
+from stackplan.cli.main import main
+from stackplan.planning.api import run_planner
+from stackplan.planning.planfile import load_plan
+
+
+@pytest.fixture
+def quick_demo(monkeypatch, make_set):
+    """Two boxes instead of the demo rocks, and the default planner with 2 samples per object."""
+    import trimesh
+
+    objects = make_set({f"box{i}": trimesh.creation.box([0.1, 0.08, 0.05]) for i in range(2)})
+    calls = {}
+
+    def fake_demo_objects(cache_dir=None, *, progress=None):
+        calls["cache_dir"] = cache_dir
+        return objects.root
+
+    def quick_planner(object_set, **kwargs):
+        calls["planner"] = kwargs["planner"]
+        return run_planner(object_set, parameters={"n_samples": 2}, **kwargs)
+
+    monkeypatch.setattr(demo, "demo_objects", fake_demo_objects)
+    monkeypatch.setattr(demo, "run_planner", quick_planner)
+    return calls
+
+
+def test_demo_writes_every_output_and_prints_the_summary(capsys, tmp_path, quick_demo):
+    out = tmp_path / "demo-out"
+    assert main(["demo", "--out", str(out), "--seed", "3", "--cache", str(tmp_path / "c")]) == 0
+    assert quick_demo == {"cache_dir": tmp_path / "c", "planner": demo.DEFAULT_PLANNER}
+    names = sorted(p.name for p in out.iterdir())
+    expected = ["build.gif", "demo.json", "plan.json", "summary.txt", "tower.glb", "tower.png"]
+    assert names == sorted([*expected, "verify.json"])
+    plan = load_plan(out / "plan.json")
+    assert plan.seed == 3 and plan.count == 2
+    report = json.loads((out / "verify.json").read_text())
+    assert report["stands"] is True
+    with Image.open(out / "build.gif") as gif:
+        assert gif.n_frames == plan.count
+    data = json.loads((out / "demo.json").read_text())
+    assert data["tower"]["count"] == 2 and data["verify"]["stands"] is True
+    assert [s["stage"] for s in data["stages"]] == [
+        "preprocess",
+        "plan",
+        "verify",
+        "render",
+        "export",
+    ]
+    printed = capsys.readouterr().out
+    assert "objects in the tower : 2" in printed
+    assert "stands               : yes" in printed
+    assert str(out / "tower.png") in printed and "total" in printed
+    assert (out / "summary.txt").read_text().strip() == printed.strip()
+
+
+def test_demo_replaces_its_own_output_but_never_another_folder(capsys, tmp_path, quick_demo):
+    out = tmp_path / "demo-out"
+    assert main(["demo", "--out", str(out), "--no-gif"]) == 0
+    (out / "stale.txt").write_text("from an older run")
+    assert main(["demo", "--out", str(out), "--no-gif"]) == 0
+    assert not (out / "stale.txt").exists() and not (out / "build.gif").exists()
+    precious = tmp_path / "precious"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("do not delete")
+    capsys.readouterr()
+    assert main(["demo", "--out", str(precious)]) == 2
+    assert "is not a stackplan demo folder" in capsys.readouterr().err
+    assert (precious / "thesis.tex").read_text() == "do not delete"
+
+
+def test_a_failing_stage_leaves_the_output_folder_untouched(monkeypatch, tmp_path, quick_demo):
+    out = tmp_path / "demo-out"
+    assert main(["demo", "--out", str(out), "--no-gif"]) == 0
+    before = sorted(p.name for p in out.iterdir())
+    plan_before = (out / "plan.json").read_bytes()
+
+    def broken_render(*args, **kwargs):
+        raise demo.ParameterError("render broke")
+
+    monkeypatch.setattr(demo, "render_plan", broken_render)
+    assert main(["demo", "--out", str(out), "--seed", "9"]) == 2
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert (out / "plan.json").read_bytes() == plan_before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".demo-out")]
