@@ -90,15 +90,19 @@ def test_a_box_on_a_steep_slope_slides_off(make_set, make_plan):
     assert top.slide_mm > 20.0
 
 
-def test_placement_inside_the_tower_is_lifted_clear_like_a_robot_would(box_set, box_stack_plan):
+@pytest.mark.parametrize(("sunk_mm", "failure"), [(5.0, None), (15.0, "inside")])
+def test_a_pose_inside_the_tower_is_lifted_clear_like_a_robot_would(
+    box_set, box_stack_plan, sunk_mm, failure
+):
     plan = box_stack_plan([0.0, 0.0])
     sunk = dataclasses.replace(
-        plan.placements[1], pose=plan.placements[1].pose.translated([0.0, 0.0, -0.005])
+        plan.placements[1], pose=plan.placements[1].pose.translated([0.0, 0.0, -sunk_mm / 1000])
     )
     plan = dataclasses.replace(plan, placements=(plan.placements[0], sunk))
     report = verify_plan(plan, objects_of(plan, box_set))
-    assert report.objects[1].lift_mm == pytest.approx(5.0, abs=1.0)
-    assert report.stands
+    assert report.objects[1].lift_mm == pytest.approx(sunk_mm, abs=1.0)
+    assert report.objects[1].failure == failure  # deeper than 10 mm: no robot could do that
+    assert report.objects[0].stands
 
 
 def test_noise_keeps_a_centred_stack_standing(box_set, box_stack_plan):

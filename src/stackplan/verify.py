@@ -9,7 +9,9 @@ where it was released:
 * **fell**: its centre of mass dropped more than ``displacement_mm``;
 * **tipped**: it turned more than ``rotation_deg``;
 * **slid**: its centre of mass moved more than ``displacement_mm`` horizontally;
-* **moving**: at the end it still moves faster than ``speed_mm_s``.
+* **moving**: at the end it still moves faster than ``speed_mm_s``;
+* **inside**: its planned pose lies deeper than ``displacement_mm`` inside the tower or the
+  ground, so no robot could put it there (nominal build only; see below).
 
 The motions are the largest seen at any checkpoint (after each object's settling time and at
 the end), so an object that falls early and comes to rest somewhere is caught. The tower
@@ -332,7 +334,11 @@ def _build(
                     * 1000.0,
                     rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
                     # a build stopped early is mid-motion: only its final state says "moving"
-                    failure=_classify(drop, slide, turn, speed if finished else 0.0, params),
+                    failure=(
+                        "inside"
+                        if errors is None and lifts[i] * 1000.0 > params.displacement_mm
+                        else _classify(drop, slide, turn, speed if finished else 0.0, params)
+                    ),
                 )
             )
         height = max((float(world.aabb(b)[1, 2]) for b in bodies), default=0.0)

@@ -90,3 +90,13 @@ def test_a_failing_stage_leaves_the_output_folder_untouched(monkeypatch, tmp_pat
     assert sorted(p.name for p in out.iterdir()) == before
     assert (out / "plan.json").read_bytes() == plan_before
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".demo-out")]
+
+
+def test_demo_with_placement_noise_reports_the_standing_rate(capsys, tmp_path, quick_demo):
+    out = tmp_path / "demo-out"
+    argv = ["demo", "--out", str(out), "--no-gif", "--noise-mm", "1", "--trials", "2"]
+    assert main(argv) == 0
+    assert "standing rate        : 1.00 with placement noise 1 mm, 0 deg (2 trials)" in (
+        capsys.readouterr().out
+    )
+    assert json.loads((out / "verify.json").read_text())["standing_rate"] == 1.0

@@ -118,6 +118,15 @@ def summary_lines(data: dict[str, Any], stages: list[tuple[str, float, str]]) ->
             if data["verify"]["failures"]
             else ""
         ),
+    ]
+    if data["verify"]["standing_rate"] is not None:
+        params = data["verify"]["parameters"]
+        lines.append(
+            f"  standing rate        : {data['verify']['standing_rate']:.2f} with placement "
+            f"noise {params['noise_mm']:g} mm, {params['noise_deg']:g} deg "
+            f"({params['trials']} trials)"
+        )
+    lines += [
         "",
         f"  {'stage':<11} {'seconds':>8}  output",
     ]
