@@ -82,3 +82,17 @@ def test_two_writers_cannot_share_a_results_file(tmp_path):
 def test_missing_results_file(tmp_path):
     with pytest.raises(InputFileError, match="results file not found"):
         read_results(tmp_path / "none.jsonl")
+
+
+def test_overwrite_empties_the_file_under_the_lock(tmp_path, make_record):
+    path = tmp_path / "r.jsonl"
+    with ResultsWriter(path) as writer:
+        writer.append(make_record())
+    with ResultsWriter(path, truncate=True) as writer:
+        assert writer.records == []
+        writer.append(make_record(repeat=5))
+    assert [r.repeat for r in read_results(path)] == [5]
+    with ResultsWriter(path):
+        with pytest.raises(InputFileError, match="another sweep is writing"):
+            ResultsWriter(path, truncate=True)
+    assert len(read_results(path)) == 1

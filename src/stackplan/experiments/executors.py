@@ -15,6 +15,7 @@ flooded). The function must not raise for a failed run; it returns the failure a
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -276,7 +277,8 @@ class RayExecutor:
                 fill()
         except BaseException:
             for ref in in_flight:
-                ray.cancel(ref, force=True)
+                with contextlib.suppress(Exception):  # it may have finished meanwhile
+                    ray.cancel(ref, force=True)
             raise
 
 

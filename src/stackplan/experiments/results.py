@@ -203,16 +203,19 @@ class ResultsWriter:
     """Appends records to a results file, locked against a second writer.
 
     On opening, a torn last line is cut off and a final line without its newline gets one, so
-    every append starts on a fresh line. Use as a context manager.
+    every append starts on a fresh line; ``truncate=True`` empties the file instead (under the
+    lock, so a sweep still writing it is never cut short). Use as a context manager.
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, truncate: bool = False) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         created = not self.path.exists()
         self._handle = open(self.path, "a+b")  # closed in close()
         try:
             self._lock()
+            if truncate:
+                self._handle.truncate(0)
             if created:
                 _fsync_folder(self.path.parent)
             self._handle.seek(0)

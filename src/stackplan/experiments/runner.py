@@ -20,6 +20,7 @@ import json
 import logging
 import os
 import re
+import shutil
 import socket
 import time
 import traceback
@@ -179,7 +180,7 @@ def check_planners(config: SweepConfig) -> None:
         for cell in config.cells():
             parameters = {**entry.parameters, **{k: v for k, v in cell.items() if k != N_OBJECTS}}
             try:
-                make_planner(entry.name, parameters)
+                make_planner(entry.name, parameters, simulation=config.simulation)
             except ParameterError as exc:
                 raise ConfigError(
                     f"{config.source}: planners[{index}] ({entry.label}): {exc}"
@@ -209,7 +210,8 @@ def plan_runs(
         if cell[N_OBJECTS] > len(ids):
             raise ConfigError(
                 f"{config.source}: n_objects = {cell[N_OBJECTS]} but {object_set.root} holds "
-                f"only {len(ids)} objects"
+                f"only {len(ids)} objects; use a larger set (--objects DIR, made with "
+                "`stackplan rocks` and `stackplan preprocess`)"
             )
         cells.append(cell)
     for repeat in range(config.repeats):
@@ -433,11 +435,11 @@ def run_sweep(
     check_planners(config)
     plans_folder = plans_folder_name(path) if save_plans else None
     tasks = plan_runs(config, object_set, plans_folder=plans_folder)
-    if overwrite and path.exists():
-        path.unlink()
     executor = executor if executor is not None else PoolExecutor()
 
-    with ResultsWriter(path) as writer:
+    with ResultsWriter(path, truncate=overwrite) as writer:
+        if overwrite:
+            shutil.rmtree(path.parent / plans_folder_name(path), ignore_errors=True)
         finished = finished_runs(tasks, writer.records, path)
         pending = [t for t in tasks if t.run_key not in finished]
         log.info(
