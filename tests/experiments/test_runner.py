@@ -226,3 +226,22 @@ def test_the_experiment_command_runs_resumes_and_reports(tiny_set, tmp_path, cap
     assert (tmp_path / "rep" / "density_count.svg").is_file()
     assert main(["experiment", *flags, "--address", "x:1"]) == 2
     assert "--address needs --executor ray" in capsys.readouterr().err
+
+
+def test_planners_of_one_sweep_get_the_same_subsets_and_seeds(tiny_set):
+    from stackplan.assets import load_object_set
+    from stackplan.experiments.runner import plan_runs
+
+    planners = (
+        PlannerEntry("greedy", "greedy", FAST),
+        PlannerEntry("greedy", "more", {**FAST, "n_samples": 4}),
+    )
+    tasks = plan_runs(tiny_config(tiny_set, planners=planners), load_object_set(tiny_set))
+    assert len(tasks) == 8 and len({t.run_key for t in tasks}) == 8
+    by_planner = {}
+    for task in tasks:
+        by_planner.setdefault(task.planner, []).append(
+            (json.dumps(task.cell), task.repeat, task.object_ids, task.seed, task.verify_seed)
+        )
+    assert by_planner["greedy"] == by_planner["more"]
+    assert len({t.fingerprint for t in tasks}) == 8
