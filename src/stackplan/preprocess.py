@@ -76,6 +76,9 @@ class ReconstructionParams:
     surface_resolution: int = field(
         default=64, metadata={"help": "reconstruction grid cells along an object's extent"}
     )
+    surface_faces: int = field(
+        default=3000, metadata={"help": "reconstructed surfaces are decimated to this many faces"}
+    )
 
     def __post_init__(self) -> None:
         for key in ("voxel_m", "ground_threshold_m", "cluster_distance_m", "outlier_std_ratio"):
@@ -278,6 +281,7 @@ def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
             resolution=rp.surface_resolution,
             ground=plane,
             ground_band_m=0.6 * rp.ground_threshold_m,
+            faces_target=rp.surface_faces,
         )
         meshes.append(surface)
     return SceneObjects(meshes, dropped, "point-cloud", ground, notes)

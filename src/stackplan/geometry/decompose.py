@@ -56,6 +56,9 @@ class DecompositionParams:
         default=3, metadata={"help": "V-HACD maximum hulls of the coarse (convex) parts"}
     )
     vhacd_resolution: int = field(default=100_000, metadata={"help": "V-HACD voxel count"})
+    max_input_faces: int = field(
+        default=4000, metadata={"help": "meshes with more faces are decimated before decomposing"}
+    )
     max_parts: int = field(
         default=32, metadata={"help": "largest number of parts kept per definition"}
     )
@@ -75,6 +78,7 @@ class DecompositionParams:
             "vhacd_fine_hulls",
             "vhacd_coarse_hulls",
             "vhacd_resolution",
+            "max_input_faces",
             "max_parts",
         ):
             if getattr(self, key) < 1:
@@ -96,6 +100,7 @@ class DecompositionParams:
             hulls = self.vhacd_fine_hulls if level == "fine" else self.vhacd_coarse_hulls
             parameters = {"max_convex_hulls": hulls, "resolution": self.vhacd_resolution}
         parameters["max_parts"] = self.max_parts
+        parameters["max_input_faces"] = self.max_input_faces
         return {"method": self.decomposer, "level": level, "parameters": parameters}
 
     def to_dict(self) -> dict:
@@ -139,7 +144,8 @@ def decompose(
     Parameters
     ----------
     mesh : trimesh.Trimesh
-        A closed mesh.
+        A closed mesh; one with more than ``params.max_input_faces`` faces is decimated first
+        (quadric decimation, volume kept within 1 %).
     params : DecompositionParams
     level : {"coarse", "fine"}
     name : str
@@ -150,6 +156,10 @@ def decompose(
     list of trimesh.Trimesh
         Convex parts (at least one).
     """
+    if len(mesh.faces) > params.max_input_faces:
+        from stackplan.geometry.pointcloud import simplify_closed
+
+        mesh = simplify_closed(mesh, params.max_input_faces)
     if params.decomposer == "coacd":
         import coacd
 

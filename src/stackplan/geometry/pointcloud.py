@@ -178,7 +178,8 @@ def estimate_normals(points: np.ndarray, *, neighbours: int = 16) -> np.ndarray:
 
     Orientation propagates along the minimum spanning tree of the neighbour graph weighted by
     ``1 - |n_i . n_j|`` (Hoppe et al. 1992), from the point farthest from the centroid, whose
-    normal is turned away from the centroid; each connected part of the graph gets its own root.
+    normal is turned away from the centroid; each connected part of the graph gets its own root
+    and is flipped as a whole if most of its normals then point towards the centroid.
 
     Parameters
     ----------
@@ -220,26 +221,50 @@ def estimate_normals(points: np.ndarray, *, neighbours: int = 16) -> np.ndarray:
             parent = predecessors[node]
             if normals[node] @ normals[parent] < 0:
                 normals[node] = -normals[node]
+        # the root may be a stray point with an arbitrary normal: let the majority decide
+        outward = np.einsum("ij,ij->i", normals[members], points[members] - centroid)
+        if np.sum(np.sign(outward)) < 0:
+            normals[members] = -normals[members]
     return normals
 
 
-def _ground_cap(points: np.ndarray, plane: Plane, *, band_m: float, spacing_m: float):
-    """Points and normals closing an object's underside on the ground plane: the convex hull of
-    its lowest band of points, projected on the plane, sampled on a grid of ``spacing_m``."""
+def _ground_cap(
+    points: np.ndarray, normals: np.ndarray, plane: Plane, *, band_m: float, spacing_m: float
+):
+    """Close an object's underside on the ground plane.
+
+    The lowest band of points is followed down to the plane along its tangent planes (a
+    downward-facing wall continues inwards; a vertical wall goes straight down), giving the
+    outline where the object meets the ground. Returns the points and normals of a cap filling
+    that outline (sampled on a grid of ``spacing_m``) and a function giving the signed 2-D
+    distance of (n, 3) points to the outline (positive outside), or None when the band is too
+    small to outline.
+    """
     heights = plane.height(points)
-    low = points[heights < heights.min() + band_m]
+    in_band = heights < heights.min() + band_m
+    low = points[in_band]
     if len(low) < 3:
-        return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.zeros((0, 3)), np.zeros((0, 3)), None
     u = np.cross(plane.normal, [1.0, 0.0, 0.0])
     if np.linalg.norm(u) < 0.1:
         u = np.cross(plane.normal, [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     v = np.cross(plane.normal, u)
     flat = np.column_stack([low @ u, low @ v])
+    # follow each wall down its tangent plane to the ground (at most half-way to the centre)
+    low_normals = normals[in_band]
+    facing = low_normals @ plane.normal
+    sideways = np.column_stack([low_normals @ u, low_normals @ v])
+    slope = np.linalg.norm(sideways, axis=1)
+    centre = flat.mean(axis=0)
+    reach = 0.5 * np.linalg.norm(flat - centre, axis=1)
+    inward = np.where(facing < 0, heights[in_band] * -facing / np.maximum(slope, 1e-9), 0.0)
+    inward = np.minimum(inward, reach)
+    flat = flat - sideways / np.maximum(slope, 1e-9)[:, None] * inward[:, None]
     try:
         hull = ConvexHull(flat)
     except QhullError:
-        return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.zeros((0, 3)), np.zeros((0, 3)), None
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     gu, gv = np.meshgrid(
         np.arange(lo[0], hi[0] + spacing_m, spacing_m),
@@ -250,7 +275,13 @@ def _ground_cap(points: np.ndarray, plane: Plane, *, band_m: float, spacing_m: f
     inside = np.all(grid @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12, axis=1)
     grid = np.concatenate([grid[inside], flat[hull.vertices]])
     cap = grid[:, :1] * u + grid[:, 1:] * v + plane.offset * plane.normal
-    return cap, np.tile(-plane.normal, (len(cap), 1))
+    equations = hull.equations
+
+    def outside(query: np.ndarray) -> np.ndarray:
+        flat_query = np.column_stack([query @ u, query @ v])
+        return np.max(flat_query @ equations[:, :2].T + equations[:, 2], axis=1)
+
+    return cap, np.tile(-plane.normal, (len(cap), 1)), outside
 
 
 def reconstruct_surface(
@@ -261,6 +292,7 @@ def reconstruct_surface(
     field_neighbours: int = 8,
     ground: Plane | None = None,
     ground_band_m: float = 0.0015,
+    faces_target: int = 3000,
 ) -> trimesh.Trimesh:
     """Reconstruct a closed surface from the points of one object.
 
@@ -277,6 +309,8 @@ def reconstruct_surface(
         it is part of the object.
     ground_band_m : float
         Height of the lowest band of points whose outline closes the underside.
+    faces_target : int
+        The marching-cubes surface is decimated to about this many triangles (0: keep all).
 
     Returns
     -------
@@ -291,8 +325,13 @@ def reconstruct_surface(
     normals = estimate_normals(points, neighbours=normal_neighbours)
     extent = float(np.max(np.ptp(points, axis=0)))
     pitch = extent / resolution
-    if ground is not None and np.min(ground.height(points)) < ground_band_m + 0.01:
-        cap, cap_normals = _ground_cap(points, ground, band_m=ground_band_m, spacing_m=pitch)
+    outline = None
+    lowest = float(np.min(ground.height(points))) if ground is not None else np.inf
+    if ground is not None and lowest < ground_band_m + 0.01:
+        cap, cap_normals, outline = _ground_cap(
+            points, normals, ground, band_m=ground_band_m, spacing_m=pitch
+        )
+        seen_points, seen_normals = points, normals
         points = np.concatenate([points, cap])
         normals = np.concatenate([normals, cap_normals])
     origin = points.min(axis=0) - 3 * pitch
@@ -305,7 +344,20 @@ def reconstruct_surface(
     weights = np.exp(-((distances / (2.0 * pitch + distances[:, :1])) ** 2))
     field = np.sum(weights * signed, axis=1) / np.sum(weights, axis=1)
     if ground is not None:
-        field = np.maximum(field, -ground.height(grid))
+        heights = ground.height(grid)
+        field = np.maximum(field, -heights)
+        if outline is not None:
+            # under the lowest seen points: inside the outline the cap closes the object;
+            # outside it the walls continue along the tangent planes of the seen points only
+            unseen = np.flatnonzero(heights < lowest + ground_band_m)
+            beyond = unseen[outline(grid[unseen]) > 0]
+            _, near = cKDTree(seen_points).query(grid[beyond], k=field_neighbours)
+            walls = np.einsum(
+                "gki,gki->gk", grid[beyond][:, None, :] - seen_points[near], seen_normals[near]
+            ).mean(axis=1)
+            field[beyond] = np.maximum(walls, -heights[beyond])
+    # exact zeros on grid nodes make marching cubes emit degenerate, non-manifold pieces
+    field[np.abs(field) < 1e-6 * pitch] = 1e-6 * pitch
     volume = field.reshape(shape)
     # the padding is outside by construction; force it so the surface is always closed
     volume[0, :, :] = volume[-1, :, :] = pitch
@@ -315,9 +367,27 @@ def reconstruct_surface(
         raise GeometryError("reconstruction found no inside (inconsistent normals)")
     vertices, faces, _, _ = marching_cubes(volume, level=0.0, spacing=(pitch,) * 3)
     mesh = trimesh.Trimesh(vertices + origin, faces, process=True)
-    parts = mesh.split(only_watertight=True)
-    if not parts:
+    parts = mesh.split(only_watertight=False)
+    best = max(parts, key=lambda part: len(part.faces))
+    if not best.is_watertight:
         raise GeometryError("reconstruction produced no closed surface")
-    best = max(parts, key=lambda part: abs(part.volume))
     trimesh.repair.fix_normals(best)
+    if faces_target and len(best.faces) > faces_target:
+        best = simplify_closed(best, faces_target)
     return best
+
+
+def simplify_closed(mesh: trimesh.Trimesh, faces: int, *, tolerance: float = 0.01):
+    """Quadric decimation of a closed mesh to about ``faces`` triangles (fast-simplification),
+    kept only if it stays closed and within ``tolerance`` of the volume; else ``mesh``."""
+    if faces >= len(mesh.faces):
+        return mesh
+    simplified = mesh.simplify_quadric_decimation(face_count=faces)
+    simplified.merge_vertices()
+    if (
+        simplified.is_watertight
+        and simplified.is_winding_consistent
+        and abs(simplified.volume / mesh.volume - 1.0) <= tolerance
+    ):
+        return simplified
+    return mesh

@@ -199,7 +199,11 @@ def make_scene(
     for index in range(count):
         kind = order[index % len(order)]
         size = float(np.exp(rng.uniform(np.log(low), np.log(high))))
-        rocks.append(rest_on_ground(make_rock(rng, kind=kind, size_m=size, params=params), rng))
+        rock = rest_on_ground(make_rock(rng, kind=kind, size_m=size, params=params), rng)
+        # resting turns the rock: restore its largest extent to the drawn size, on z = 0
+        rock.apply_scale(size / float(np.max(rock.extents)))
+        rock.apply_translation([0.0, 0.0, -rock.bounds[0, 2]])
+        rocks.append(rock)
         chosen.append(kind)
     radii = np.array([0.5 * np.linalg.norm(r.extents[:2]) for r in rocks])
     half = max(0.5, float(np.sqrt(np.sum((2 * radii + gap_m) ** 2))) * 0.8)

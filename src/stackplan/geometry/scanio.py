@@ -52,21 +52,27 @@ class Scan:
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
-def _parse_float_rows(rows: list[str], path: Path, first_line: list[int]) -> np.ndarray:
+def _first_bad_vertex(rows: list[str], lines: list[int], path: Path) -> InputFileError:
+    for row, line in zip(rows, lines, strict=True):
+        parts = row.split()
+        try:
+            if len(parts) < 3:
+                raise ValueError
+            [float(p) for p in parts[:3]]
+        except ValueError:
+            return InputFileError(
+                f"{path}: line {line}: a vertex needs three numbers, got {row.strip()!r:.60}"
+            )
+    return InputFileError(f"{path}: malformed vertex records")  # pragma: no cover
+
+
+def _parse_float_rows(rows: list[str], path: Path, lines: list[int]) -> np.ndarray:
     try:
         values = np.array([row.split()[:3] for row in rows], dtype=float)
     except ValueError:
-        for row, line in zip(rows, first_line, strict=True):
-            parts = row.split()
-            try:
-                if len(parts) < 3:
-                    raise ValueError
-                [float(p) for p in parts[:3]]
-            except ValueError:
-                raise InputFileError(
-                    f"{path}: line {line}: a vertex needs three numbers, got {row.strip()!r:.60}"
-                ) from None
-        raise InputFileError(f"{path}: malformed vertex records") from None  # pragma: no cover
+        raise _first_bad_vertex(rows, lines, path) from None
+    if values.ndim != 2 or values.shape[1] != 3:
+        raise _first_bad_vertex(rows, lines, path)
     return values
 
 
@@ -124,8 +130,6 @@ def parse_obj_text(
         # vt, vn, g, o, s, l, usemtl, mtllib and unknown records are ignored
     if vertex_rows:
         vertices = _parse_float_rows(vertex_rows, path, vertex_lines)
-        if vertices.shape[1:] != (3,):
-            raise InputFileError(f"{path}: a vertex needs three numbers")
     else:
         vertices = np.zeros((0, 3))
     count = len(vertices)

@@ -1,0 +1,84 @@
+"""Synthetic rocks and scans."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stackplan.errors import ParameterError
+from stackplan.geometry.rocks import (
+    ROCK_KINDS,
+    SceneParams,
+    make_rock,
+    make_scene,
+    sample_scan,
+    scene_file_bytes,
+)
+
+
+@pytest.mark.parametrize("kind", ROCK_KINDS)
+def test_rocks_are_closed_non_convex_and_sized(kind):
+    rng = np.random.default_rng(11)
+    for size in (0.05, 0.3):
+        rock = make_rock(rng, kind=kind, size_m=size)
+        assert rock.is_watertight and rock.is_winding_consistent and rock.volume > 0
+        assert np.max(rock.extents) == pytest.approx(size)
+        convexity = rock.volume / rock.convex_hull.volume
+        assert convexity < 0.995, "a rock must have concavities"
+        # stackable stones, not needles: smallest extent at least a fifth of the largest
+        assert np.min(rock.extents) > 0.2 * np.max(rock.extents)
+
+
+def test_kinds_differ_in_shape():
+    rng = np.random.default_rng(2)
+    flat = [make_rock(rng, kind="slab", size_m=0.1) for _ in range(5)]
+    round_ = [make_rock(rng, kind="boulder", size_m=0.1) for _ in range(5)]
+    thin = np.mean([np.min(r.extents) / np.max(r.extents) for r in flat])
+    thick = np.mean([np.min(r.extents) / np.max(r.extents) for r in round_])
+    assert thin < 0.45 < thick
+
+
+def test_scene_rocks_lie_apart_on_the_ground():
+    scene = make_scene(np.random.default_rng(5), count=12, ground=True)
+    assert len(scene.rocks) == 12
+    for rock in scene.rocks:
+        assert rock.bounds[0, 2] == pytest.approx(0.0, abs=1e-12)
+        assert 0.05 - 1e-9 <= np.max(rock.extents) <= 0.30 + 1e-9
+    boxes = np.array([r.bounds for r in scene.rocks])
+    for i in range(len(boxes)):
+        for j in range(i):
+            gap = np.max(
+                np.maximum(boxes[j, 0, :2] - boxes[i, 1, :2], boxes[i, 0, :2] - boxes[j, 1, :2])
+            )
+            centre_gap = np.linalg.norm(boxes[i].mean(axis=0)[:2] - boxes[j].mean(axis=0)[:2])
+            assert gap > 0 or centre_gap > 0.03
+    assert scene.ground is not None and scene.ground.bounds[1, 2] == pytest.approx(0.0)
+    assert np.all(scene.ground.bounds[0, :2] < boxes[:, 0, :2].min(axis=0))
+
+
+def test_scan_points_are_noisy_surface_samples():
+    scene = make_scene(np.random.default_rng(1), count=3)
+    cloud = sample_scan(scene, np.random.default_rng(1), points=5000, noise_m=0.001)
+    assert cloud.shape == (5000, 3)
+    distances = np.min(
+        [np.abs(rock.nearest.signed_distance(cloud)) for rock in scene.rocks], axis=0
+    )
+    assert 0.0005 < np.median(distances) < 0.002
+
+
+def test_scene_files_are_deterministic_and_record_the_seed():
+    params = SceneParams(count=3, points=1000)
+    first = scene_file_bytes(params, seed=4, suffix=".obj")
+    assert first == scene_file_bytes(params, seed=4, suffix=".obj")
+    assert first != scene_file_bytes(params, seed=5, suffix=".obj")
+    assert b"seed=4" in first.splitlines()[0]
+    assert b"\nf " not in first
+    ply = scene_file_bytes(params, seed=4, suffix=".ply")
+    assert ply.startswith(b"ply\n") and b"comment stackplan" in ply
+
+
+def test_bad_scene_parameters():
+    with pytest.raises(ParameterError, match="count"):
+        SceneParams(count=0)
+    with pytest.raises(ParameterError, match="kind"):
+        make_rock(np.random.default_rng(0), kind="needle", size_m=0.1)
