@@ -45,6 +45,10 @@ class SimParams:
         Bullet's collision margin of every object's convex shapes. Bullet inflates each convex
         shape by its margin (pybullet's default is 1 mm), so two resting meshes float
         2 mm apart; 0 makes the collision surface the meshes themselves.
+    polyhedral_contacts : bool
+        Load convex shapes with their polyhedral features (pybullet's
+        ``URDF_INITIALIZE_SAT_FEATURES``): face-on-face contacts are clipped polygons (a box on
+        a box touches at its four corners) instead of points gathered step by step by GJK.
     """
 
     gravity_m_s2: float = 9.81
@@ -53,6 +57,7 @@ class SimParams:
     ground_friction: float = 0.4
     ground_restitution: float = 0.1
     collision_margin_m: float = 0.0
+    polyhedral_contacts: bool = False
 
     def __post_init__(self) -> None:
         if not (0 < self.time_step_s <= 0.1):
@@ -136,6 +141,9 @@ class World:
 
     def _populate(self) -> None:
         """Set the engine parameters and create the ground: the state of a new world."""
+        self._load_flags = pybullet.URDF_USE_INERTIA_FROM_FILE
+        if self.params.polyhedral_contacts:
+            self._load_flags |= pybullet.URDF_INITIALIZE_SAT_FEATURES
         c = self._client
         c.setGravity(0.0, 0.0, -self.params.gravity_m_s2)
         c.setTimeStep(self.params.time_step_s)
@@ -201,7 +209,7 @@ class World:
                 str(path),
                 basePosition=pose.position.tolist(),
                 baseOrientation=pose.quaternion_xyzw.tolist(),
-                flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                flags=self._load_flags,
             )
         except pybullet.error as exc:
             raise PhysicsError(f"{path}: pybullet cannot load this URDF ({exc})") from None

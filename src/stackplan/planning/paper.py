@@ -34,7 +34,7 @@ from stackplan.planning.base import (
     Status,
 )
 from stackplan.planning.registry import register_planner
-from stackplan.planning.stack import Candidate, Level, Stack, ground_support
+from stackplan.planning.stack import Candidate, Level, Stack, SupportMode, ground_support
 from stackplan.planning.support import SupportPolygon
 
 log = logging.getLogger(__name__)
@@ -73,6 +73,10 @@ class PaperParams:
     contact_distance_m : float
         A contact point counts only if the engine's signed distance is at most this (the
         engine also reports points that are about to touch).
+    stack_support : {"footprint", "contacts"}
+        What the paper's "polygon of support of the stack" is once the stack has an object:
+        "footprint", the x-y convex hull of the top object's collision shape; "contacts", the
+        contact polygon under the top object (its S from the cost simulation).
     ground_half_width_m : float
         Half width of the square of ground, centred on the origin, that is the polygon of
         support of the empty tower (the first object).
@@ -107,7 +111,12 @@ class PaperParams:
         default="euler", metadata={"help": "'euler' (paper) or 'so3' orientation sampling"}
     )
     contact_distance_m: float = field(
-        default=0.0, metadata={"help": "a contact point counts if its distance is at most this"}
+        default=0.0005,
+        metadata={"help": "a contact point counts if its signed distance (m) is at most this"},
+    )
+    stack_support: SupportMode = field(
+        default="footprint",
+        metadata={"help": "the stack's polygon of support: top object's footprint or contacts"},
     )
     ground_half_width_m: float = field(
         default=0.5, metadata={"help": "half width of the ground square the first object uses"}
@@ -142,6 +151,10 @@ class PaperParams:
             self.valid_max_steps >= self.lambda_steps,
             f"valid_max_steps ({self.valid_max_steps}) must be >= lambda_steps "
             f"({self.lambda_steps})",
+        )
+        need(
+            self.stack_support in ("footprint", "contacts"),
+            f"stack_support must be 'footprint' or 'contacts', got {self.stack_support!r}",
         )
         need(
             self.orientation in ("euler", "so3"),
@@ -462,7 +475,12 @@ def evaluate_object(
             )
     world.reset()
     trials = []
-    stack = Stack(world, levels, ground=ground_support(params.ground_half_width_m))
+    stack = Stack(
+        world,
+        levels,
+        ground=ground_support(params.ground_half_width_m),
+        support_mode=params.stack_support,
+    )
     with Candidate(world, obj) as candidate:
         for sample, rotation in enumerate(rotations):
             pose = pose_above(world, stack, candidate.body, rotation, params=params)

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from stackplan.assets.objectdef import ObjectDef
+from stackplan.errors import ParameterError
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import Body, Definition, World
 from stackplan.planning.base import Placement
@@ -24,6 +26,10 @@ from stackplan.planning.support import SupportPolygon
 #: Where the unused definition of a candidate waits: high above the ground, far from the stack,
 #: frozen. Nothing reaches it, and a frozen body far from everything takes no part in a step.
 PARK_POSITIONS_M = {"convex": (50.0, 0.0, 50.0), "full": (50.0, 10.0, 50.0)}
+
+#: What "the polygon of support of the stack" is: the x-y footprint of the top object, or the
+#: contact polygon under the top object (see docs/paper-interpretation.md).
+SupportMode = Literal["footprint", "contacts"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +69,11 @@ class Stack:
         goes; see :func:`ground_support`).
     definition : {"convex", "full"}
         Which definition the stack's bodies use (the paper's planner uses ``"convex"``).
+    support_mode : {"footprint", "contacts"}
+        The polygon of support of a non-empty stack: ``"footprint"``, the x-y convex hull of
+        the top object's collision shape at its planned pose (the region the stack offers the
+        next object); ``"contacts"``, the polygon of support measured under the top object
+        (:attr:`Level.support`).
     frozen : bool
         Load the bodies frozen (mass 0), as the paper's validity test wants them.
     """
@@ -74,13 +85,20 @@ class Stack:
         *,
         ground: SupportPolygon,
         definition: Definition = "convex",
+        support_mode: SupportMode = "footprint",
         frozen: bool = True,
     ) -> None:
+        if support_mode not in ("footprint", "contacts"):
+            raise ParameterError(
+                f"support_mode must be 'footprint' or 'contacts', got {support_mode!r}"
+            )
         self.world = world
         self.ground = ground
         self.definition = definition
+        self.support_mode = support_mode
         self._levels: list[Level] = []
         self._bodies: list[Body] = []
+        self._footprints: list[SupportPolygon] = []
         self._top_z = 0.0
         for level in levels:
             self.push(level, frozen=frozen)
@@ -114,17 +132,23 @@ class Stack:
 
     @property
     def support(self) -> SupportPolygon:
-        """The polygon of support of the stack: that of its top object, or the ground's."""
-        return self._levels[-1].support if self._levels else self.ground
+        """The polygon of support of the stack (see ``support_mode``), or the ground's."""
+        if not self._levels:
+            return self.ground
+        if self.support_mode == "contacts":
+            return self._levels[-1].support
+        return self._footprints[-1]
 
     def push(self, level: Level, *, frozen: bool = True) -> Body:
         """Add ``level`` on top (loads its body at its planned pose, at rest)."""
         body = self.world.add(level.obj, definition=self.definition, pose=level.pose)
         if frozen:
             self.world.set_static(body, True)
+        points = level.pose.transform_points(self.world.collision_vertices(body))
         self._levels.append(level)
         self._bodies.append(body)
-        self._top_z = max(self._top_z, float(self.world.aabb(body, level.pose)[1, 2]))
+        self._footprints.append(SupportPolygon.from_points(points))
+        self._top_z = max(self._top_z, float(points[:, 2].max()))
         return body
 
     # -- state ----------------------------------------------------------------------------
