@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import shutil
 
 import pytest
@@ -122,6 +123,7 @@ def test_an_interrupted_sweep_resumes_with_one_record_per_run(pool_sweep, tiny_s
             executor=PoolExecutor(2),
             progress=stop_after_first,
         )
+    assert multiprocessing.active_children() == []  # the running worker was stopped, not awaited
     assert len(read_results(path)) == 1
     # and a kill in the middle of writing the next record
     with path.open("a") as handle:

@@ -143,15 +143,18 @@ class PoolExecutor:
         pool = self._pool
         if pool is None:
             return
-        pool.shutdown(wait=False, cancel_futures=True)
         terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
         if terminate is not None:
             terminate()
             return
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
+        # shutdown() forgets the worker processes, so take them first; without terminating them
+        # the interpreter would wait at exit for every running run to finish
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        for process in processes:
             if process.is_alive():
                 process.terminate()
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
             process.join(timeout=5)
 
     def map_unordered(self, fn, tasks, *, on_submit=None):
