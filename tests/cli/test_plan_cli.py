@@ -1,0 +1,103 @@
+"""``stackplan plan``: writes a loadable plan, refuses to overwrite, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from stackplan.cli.main import main
+from stackplan.planning.planfile import load_plan
+
+FAST = ["--lambda-steps", "60", "--valid-max-steps", "240", "--cost-steps", "60"]
+
+
+def _plan(box_set, out, *extra):
+    return main(["plan", str(box_set.root), "--out", str(out), "--no-progress", *FAST, *extra])
+
+
+def test_plan_writes_a_plan_file(box_set, tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert _plan(box_set, out, "--objects", "3", "--samples", "2", "--seed", "4") == 0
+    plan = load_plan(out)
+    assert plan.seed == 4 and plan.planner == "greedy"
+    assert len(plan.object_hashes) == 3 and plan.count >= 1
+    assert plan.parameters["n_samples"] == 2 and plan.parameters["lambda_steps"] == 60
+    assert plan.parameters["beta1"] == 100.0  # untouched parameters keep the paper's values
+    printed = capsys.readouterr().out
+    assert f"wrote {out}: {plan.count} of 3 objects stacked" in printed
+
+
+def test_same_command_gives_the_same_plan(box_set, tmp_path):
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    for out in (first, second):
+        assert _plan(box_set, out, "--objects", "2", "--samples", "2", "--seed", "9") == 0
+    steps = [json.loads(p.read_text())["steps"] for p in (first, second)]
+    assert steps[0] == steps[1]
+
+
+def test_existing_output_needs_overwrite(box_set, tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    out.write_text("keep me")
+    assert _plan(box_set, out, "--objects", "1", "--samples", "1") == 2
+    assert f"stackplan: error: {out}: exists; pass --overwrite to replace it" in (
+        capsys.readouterr().err
+    )
+    assert out.read_text() == "keep me"
+    assert _plan(box_set, out, "--objects", "1", "--samples", "1", "--overwrite") == 0
+    assert load_plan(out).count <= 1
+
+
+def test_ids_and_planner_parameters(box_set, tmp_path):
+    out = tmp_path / "plan.json"
+    args = ["--ids", "box4,box2", "--samples", "1", "--param", "max_layers=1"]
+    assert _plan(box_set, out, *args) == 0
+    plan = load_plan(out)
+    assert plan.extra["objects_considered"] == ["box4", "box2"]
+    assert plan.parameters["max_layers"] == 1 and plan.count == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--objects", "9"], r"n_objects must be between 1 and 5"),
+        (["--ids", "box0,rock"], r"no object with id 'rock'"),
+        (["--samples", "0"], r"n_samples must be an integer >= 1, got 0"),
+        (["--param", "colour=blue"], r"planner 'greedy': .*'colour'"),
+        (["--param", "nonsense"], r"--param 'nonsense': expected KEY=VALUE"),
+        (["--sim-time-step-s", "5"], r"time_step_s must be in \(0, 0.1\], got 5.0"),
+    ],
+)
+def test_bad_arguments_get_one_line_errors(box_set, tmp_path, capsys, args, message):
+    assert _plan(box_set, tmp_path / "plan.json", *args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("stackplan: error: ")
+    assert re.search(message, err[0])
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_missing_objects_folder(tmp_path, capsys):
+    code = main(["plan", str(tmp_path / "nowhere"), "--out", str(tmp_path / "p.json")])
+    assert code == 2
+    assert "nowhere: objects folder not found" in capsys.readouterr().err
+
+
+def test_installed_command_runs(box_set, tmp_path):
+    exe = shutil.which("stackplan")
+    command = [exe] if exe else [sys.executable, "-m", "stackplan.cli.main"]
+    out = tmp_path / "plan.json"
+    args = ["plan", str(box_set.root), "--out", str(out), "--objects", "1", "--samples", "1"]
+    result = subprocess.run(
+        [*command, *args, *FAST],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith(f"wrote {out}")
+    assert "layer 1" in result.stderr  # the progress display goes to stderr
+    assert load_plan(out).seed == 0
