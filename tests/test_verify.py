@@ -32,7 +32,7 @@ def test_a_plain_box_stack_stands_and_nobody_moves(box_set, box_stack_plan):
         assert motion.failure is None
         assert motion.displacement_mm < 2.0
         assert motion.rotation_deg < 2.0
-        assert motion.lift_mm == 0.0
+        assert motion.release_shift_mm == 0.0
     assert report.height_m == pytest.approx(0.25, abs=2e-3)
 
 
@@ -91,7 +91,7 @@ def test_a_box_on_a_steep_slope_slides_off(make_set, make_plan):
 
 
 @pytest.mark.parametrize(("sunk_mm", "failure"), [(5.0, None), (15.0, "inside")])
-def test_a_pose_inside_the_tower_is_lifted_clear_like_a_robot_would(
+def test_a_pose_inside_the_tower_is_pushed_clear_like_a_robot_would(
     box_set, box_stack_plan, sunk_mm, failure
 ):
     plan = box_stack_plan([0.0, 0.0])
@@ -100,7 +100,7 @@ def test_a_pose_inside_the_tower_is_lifted_clear_like_a_robot_would(
     )
     plan = dataclasses.replace(plan, placements=(plan.placements[0], sunk))
     report = verify_plan(plan, objects_of(plan, box_set))
-    assert report.objects[1].lift_mm == pytest.approx(sunk_mm, abs=1.0)
+    assert report.objects[1].release_shift_mm == pytest.approx(sunk_mm, abs=1.0)
     assert report.objects[1].failure == failure  # deeper than 10 mm: no robot could do that
     assert report.objects[0].stands
 

@@ -4,24 +4,31 @@ A plan is executed the way a robot would execute it: every object dynamic (nothi
 unlike the planners' validity tests), placed one at a time in plan order at its target pose,
 released at rest, and left to settle before the next one comes. After the last object the
 tower is simulated for a few more seconds. Each object is then judged by how far it moved from
-where it was released:
+where it was meant to go (its *target*: the planned pose, plus the placement error in a noisy
+build):
 
-* **fell**: its centre of mass dropped more than ``displacement_mm``;
+* **fell**: its centre of mass ended more than ``displacement_mm`` below its target;
 * **tipped**: it turned more than ``rotation_deg``;
-* **slid**: its centre of mass moved more than ``displacement_mm`` horizontally;
+* **slid**: its centre of mass ended more than ``displacement_mm`` away horizontally;
+* **raised**: it ended more than ``displacement_mm`` above its target (it came to rest on
+  something it should not have);
 * **moving**: at the end it still moves faster than ``speed_mm_s``;
 * **inside**: its planned pose lies deeper than ``displacement_mm`` inside the tower or the
-  ground, so no robot could put it there (nominal build only; see below).
+  ground, so no robot could put it there (nominal build only).
 
-The motions are the largest seen at any checkpoint (after each object's settling time and at
-the end), so an object that falls early and comes to rest somewhere is caught. The tower
+The deviations are the largest seen at any checkpoint (after each object's settling time and
+at the end), so an object that falls early and comes to rest somewhere is caught. The tower
 *stands* when no object fails.
+
+A target that lies inside the tower (the tower below may have settled a little, or a placement
+error pushes the object into it) is resolved as a compliant robot would: the object is moved
+the least way out until it just touches (:func:`stackplan.physics.clearance.push_clear`: up
+out of the object below, sideways off a neighbour), released there and left to settle. The
+shift is reported; the judgement is still against the target.
 
 With placement noise (``noise_mm``, ``noise_deg``) the build is repeated ``trials`` times with
 random placement errors, each trial from its own child of the given generator, and the
-*standing rate* is the fraction of trials in which the tower stands. A placement error that
-would put an object inside the tower is resolved as a robot would: the object is lowered only
-until it touches (:func:`stackplan.physics.clearance.lift_clear`).
+*standing rate* is the fraction of trials in which the tower stands.
 
 Verification uses the precise ``full`` definition of every object by default and the physics
 parameters recorded in the plan.
@@ -42,7 +49,7 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError, PlanFileError
-from stackplan.physics.clearance import lift_clear
+from stackplan.physics.clearance import push_clear
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import Body, SimParams, World
 from stackplan.planning.planfile import Plan
@@ -77,8 +84,8 @@ class VerifyParams:
         An object whose fastest point (centre-of-mass speed plus angular speed times its half
         diagonal) moves faster than this at the end is still moving.
     penetration_mm : float
-        A released object that penetrates the tower or the ground deeper than this is raised
-        until it does not (a robot cannot push an object into another).
+        A released object that penetrates the tower or the ground deeper than this is moved
+        the least way out until it just touches (a robot cannot push an object into another).
     noise_mm : float
         Standard deviation of the horizontal placement error along x and along y.
     noise_deg : float
@@ -103,7 +110,7 @@ class VerifyParams:
         default=5.0, metadata={"help": "largest allowed speed of any object at the end, mm/s"}
     )
     penetration_mm: float = field(
-        default=1.0, metadata={"help": "deeper penetrations at release are lifted clear, mm"}
+        default=1.0, metadata={"help": "deeper penetrations at release are pushed clear, mm"}
     )
     noise_mm: float = field(
         default=0.0, metadata={"help": "std of the horizontal placement error, mm"}
@@ -136,19 +143,21 @@ class VerifyParams:
 class ObjectMotion:
     """How one object of the tower moved during a build.
 
-    Distances are millimetres, angles degrees, all measured from the pose at release and the
-    largest seen at any checkpoint, except the ``*_from_plan`` values (final pose against the
-    planned one) and ``final_speed_mm_s``.
+    Distances are millimetres, angles degrees, all deviations from the object's target pose
+    (planned pose plus placement error) and the largest seen at any checkpoint, except the
+    ``*_from_plan`` values (final pose against the planned one), ``final_speed_mm_s`` and
+    ``release_shift_mm`` (how far the object was moved at release to clear the tower).
     """
 
     index: int
     object_id: str
     displacement_mm: float
     drop_mm: float
+    rise_mm: float
     slide_mm: float
     rotation_deg: float
     final_speed_mm_s: float
-    lift_mm: float
+    release_shift_mm: float
     offset_from_plan_mm: float
     rotation_from_plan_deg: float
     failure: str | None
@@ -240,7 +249,12 @@ def _rotation_deg(a: Rotation, b: Rotation) -> float:
 
 
 def _classify(
-    drop_mm: float, slide_mm: float, rotation_deg: float, speed_mm_s: float, p: VerifyParams
+    drop_mm: float,
+    rise_mm: float,
+    slide_mm: float,
+    rotation_deg: float,
+    speed_mm_s: float,
+    p: VerifyParams,
 ) -> str | None:
     if drop_mm > p.displacement_mm:
         return "fell"
@@ -248,6 +262,8 @@ def _classify(
         return "tipped"
     if slide_mm > p.displacement_mm:
         return "slid"
+    if rise_mm > p.displacement_mm:
+        return "raised"
     if speed_mm_s > p.speed_mm_s:
         return "moving"
     return None
@@ -262,7 +278,7 @@ def _build(
     errors: Sequence[tuple[np.ndarray, Rotation]] | None = None,
     stop_on_failure: bool = False,
 ) -> _Build:
-    """Place the plan's objects one at a time and measure how each moves.
+    """Place the plan's objects one at a time and measure how far each ends from its target.
 
     ``errors`` gives each placement's (horizontal offset (3,) m, rotation error) or ``None``
     for the nominal build. With ``stop_on_failure`` the build ends at the first checkpoint
@@ -272,10 +288,10 @@ def _build(
     hold_steps = max(1, round(params.hold_s / simulation.time_step_s))
     tolerance_m = params.penetration_mm / 1000.0
     n = len(objects)
-    released: list[Pose] = []
-    lifts: list[float] = []
+    targets: list[Pose] = []
+    shifts: list[float] = []
     bodies: list[Body] = []
-    worst = np.zeros((n, 3))  # drop, slide, rotation (mm, mm, deg) per object
+    worst = np.zeros((n, 5))  # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
 
     with World(simulation) as world:
 
@@ -284,12 +300,19 @@ def _build(
             failed = False
             for i, body in enumerate(bodies):
                 pose = world.pose(body)
-                delta = pose.position - released[i].position
-                drop = max(0.0, -delta[2]) * 1000.0
-                slide = float(np.hypot(delta[0], delta[1])) * 1000.0
-                turn = _rotation_deg(pose.rotation, released[i].rotation)
-                worst[i] = np.maximum(worst[i], [drop, slide, turn])
-                failed |= _classify(*worst[i], 0.0, params) is not None
+                delta = (pose.position - targets[i].position) * 1000.0
+                turn = _rotation_deg(pose.rotation, targets[i].rotation)
+                worst[i] = np.maximum(
+                    worst[i],
+                    [
+                        -delta[2],
+                        delta[2],
+                        np.hypot(delta[0], delta[1]),
+                        turn,
+                        np.linalg.norm(delta),
+                    ],
+                )
+                failed |= _classify(*worst[i, :4], 0.0, params) is not None
             return failed
 
         for index, (placement, obj) in enumerate(zip(plan.placements, objects, strict=True)):
@@ -298,10 +321,10 @@ def _build(
                 offset, turn = errors[index]
                 target = Pose.from_rotation(target.position + offset, turn * target.rotation)
             body = world.add(obj, definition=params.definition, pose=target)
-            lift = lift_clear(world, body, tolerance_m=tolerance_m)
+            shift = float(np.linalg.norm(push_clear(world, body, tolerance_m=tolerance_m)))
             bodies.append(body)
-            released.append(world.pose(body))
-            lifts.append(lift)
+            targets.append(target)
+            shifts.append(shift)
             world.step(settle_steps)
             if checkpoint() and stop_on_failure:
                 finished = False
@@ -317,27 +340,27 @@ def _build(
             linear, angular = world.velocity(body)
             half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
             speed = (np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0
-            drop, slide, turn = (float(v) for v in worst[i])
-            displacement = float(np.linalg.norm(pose.position - released[i].position)) * 1000.0
+            drop, rise, slide, turn, distance = (float(v) for v in worst[i])
             planned = plan.placements[i].pose
             motions.append(
                 ObjectMotion(
                     index=i,
                     object_id=body.obj.id,
-                    displacement_mm=max(displacement, math.hypot(drop, slide)),
+                    displacement_mm=distance,
                     drop_mm=drop,
+                    rise_mm=rise,
                     slide_mm=slide,
                     rotation_deg=turn,
                     final_speed_mm_s=float(speed),
-                    lift_mm=lifts[i] * 1000.0,
+                    release_shift_mm=shifts[i] * 1000.0,
                     offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position))
                     * 1000.0,
                     rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
                     # a build stopped early is mid-motion: only its final state says "moving"
                     failure=(
                         "inside"
-                        if errors is None and lifts[i] * 1000.0 > params.displacement_mm
-                        else _classify(drop, slide, turn, speed if finished else 0.0, params)
+                        if errors is None and shifts[i] * 1000.0 > params.displacement_mm
+                        else _classify(drop, rise, slide, turn, speed if finished else 0.0, params)
                     ),
                 )
             )

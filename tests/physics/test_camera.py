@@ -5,7 +5,7 @@ import trimesh
 from stackplan.errors import ParameterError
 from stackplan.physics import Pose, World
 from stackplan.physics.camera import Camera, Lighting, add_floor, capture, set_color
-from stackplan.physics.clearance import lift_clear, penetration_m
+from stackplan.physics.clearance import penetration_m, push_clear
 
 
 @pytest.fixture
@@ -75,11 +75,24 @@ def test_bad_cameras_are_rejected():
         Camera.framing(np.zeros(3), yaw_deg=0, pitch_deg=0)
 
 
-def test_lift_clear_raises_a_sunk_body_until_it_touches(cube_world):
+def test_push_clear_moves_a_sunk_body_up_until_it_touches(cube_world):
     world, body = cube_world
     world.set_pose(body, Pose([0, 0, 0.04], [0, 0, 0, 1]))
     assert penetration_m(world, body) == pytest.approx(0.01, abs=1e-4)
-    lift = lift_clear(world, body, tolerance_m=1e-4)
-    assert lift == pytest.approx(0.01, abs=2e-4)
+    moved = push_clear(world, body, tolerance_m=1e-4)
+    assert moved == pytest.approx([0.0, 0.0, 0.01], abs=2e-4)
     assert penetration_m(world, body) <= 1e-4
-    assert lift_clear(world, body, tolerance_m=1e-4) == 0.0
+    assert np.all(push_clear(world, body, tolerance_m=1e-4) == 0.0)
+
+
+def test_push_clear_moves_a_body_pressed_into_a_neighbour_sideways(make_set):
+    objects = make_set({f"cube{i}": trimesh.creation.box([0.1, 0.1, 0.1]) for i in range(2)})
+    with World() as world:
+        world.add(objects.get("cube0"), pose=Pose([0, 0, 0.05], [0, 0, 0, 1]))
+        pressed = world.add(objects.get("cube1"), pose=Pose([0.097, 0, 0.05], [0, 0, 0, 1]))
+        moved = push_clear(world, pressed, tolerance_m=1e-4)
+        assert penetration_m(world, pressed) <= 1e-4
+        # out sideways, not 10 cm up over the neighbour; the engine's penetration directions
+        # are approximate (a few sampled axes), so the move is near the least, not exactly it
+        assert moved[0] == pytest.approx(0.003, abs=5e-4)
+        assert np.linalg.norm(moved) < 0.004

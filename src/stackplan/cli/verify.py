@@ -25,12 +25,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="check in physics that a planned tower stands",
         description=(
             "Build the plan's tower with every object dynamic (nothing frozen), placing the "
-            "objects one at a time in plan order at their target poses and letting each settle, "
-            "then simulate a few more seconds. Report per object how far it moved and turned "
-            "since its release, and whether the tower stands. With --noise-mm/--noise-deg the "
-            "build is repeated --trials times with random placement errors and the standing "
-            "rate is reported. Exit 0 whether or not the tower stands (2 on bad input; with "
-            "--check, 1 when it does not stand)."
+            "objects one at a time in plan order at their target poses and letting each "
+            "settle, then simulate a few more seconds. Report per object how far it ended "
+            "from its target pose (drop, rise, slide, rotation) and whether the tower stands. "
+            "With --noise-mm/--noise-deg the build is repeated --trials times with random "
+            "placement errors and the standing rate is reported. Exit 0 whether or not the "
+            "tower stands (2 on bad input; with --check, 1 when it does not stand)."
         ),
     )
     parser.add_argument("plan", type=Path, help="plan file (stackplan plan --out)")
@@ -52,14 +52,14 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
         f"verify {source}: {report.count} objects, {p.definition} definition, "
         f"settle {p.settle_s:g} s after each, hold {p.hold_s:g} s; "
         f"limits {p.displacement_mm:g} mm, {p.rotation_deg:g} deg, {p.speed_mm_s:g} mm/s",
-        f"  {'#':>2}  {'object':<16} {'moved mm':>9} {'drop mm':>8} {'slide mm':>9} "
-        f"{'turn deg':>9} {'speed mm/s':>10}  result",
+        f"  {'#':>2}  {'object':<16} {'off mm':>7} {'drop mm':>8} {'rise mm':>8} "
+        f"{'slide mm':>9} {'turn deg':>9} {'speed mm/s':>10} {'shift mm':>9}  result",
     ]
     for m in report.objects:
         lines.append(
-            f"  {m.index:>2}  {m.object_id:<16} {m.displacement_mm:>9.2f} {m.drop_mm:>8.2f} "
-            f"{m.slide_mm:>9.2f} {m.rotation_deg:>9.2f} {m.final_speed_mm_s:>10.2f}  "
-            f"{m.failure or 'ok'}"
+            f"  {m.index:>2}  {m.object_id:<16} {m.displacement_mm:>7.2f} {m.drop_mm:>8.2f} "
+            f"{m.rise_mm:>8.2f} {m.slide_mm:>9.2f} {m.rotation_deg:>9.2f} "
+            f"{m.final_speed_mm_s:>10.2f} {m.release_shift_mm:>9.2f}  {m.failure or 'ok'}"
         )
     if report.stands:
         lines.append(f"the tower stands (height {report.height_m:.3f} m)")
