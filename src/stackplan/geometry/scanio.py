@@ -181,7 +181,7 @@ def _load_with_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         elif clouds:
             loaded = trimesh.PointCloud(np.concatenate([c.vertices for c in clouds]))
         else:
-            raise InputFileError(f"{path}: the file holds no mesh or points")
+            raise InputFileError(f"{path}: not a readable mesh (no faces or points found)")
     if isinstance(loaded, trimesh.Trimesh):
         faces = np.asarray(loaded.faces, dtype=np.int64)
         return np.asarray(loaded.vertices, dtype=float), faces if len(faces) else None

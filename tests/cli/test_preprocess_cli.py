@@ -1,0 +1,216 @@
+"""``stackplan rocks`` and ``stackplan preprocess``: outputs, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from stackplan.assets import load_object_set
+from stackplan.cli.main import main
+from stackplan.geometry.scanio import obj_text
+
+FAST = [
+    "--coacd-fine-threshold",
+    "0.3",
+    "--coacd-mcts-iterations",
+    "10",
+    "--coacd-resolution",
+    "500",
+    "--workers",
+    "1",
+]
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _obj(path, *meshes):
+    scene = trimesh.util.concatenate(list(meshes))
+    path.write_text(obj_text(scene.vertices, scene.faces))
+    return path
+
+
+def _box(size, at=(0, 0, 0)):
+    box = trimesh.creation.box([size] * 3)
+    box.apply_translation(at)
+    return box
+
+
+def test_rocks_then_preprocess(tmp_path, capsys):
+    scene = tmp_path / "scene.obj"
+    code, out, _ = _run(
+        capsys, "rocks", scene, "--count", 3, "--seed", 2, "--ground", "--max-size-m", 0.1
+    )
+    assert code == 0 and "3 rocks on a ground plane" in out
+    assert "seed=2" in scene.read_text().splitlines()[0]
+    code, out, err = _run(
+        capsys, "preprocess", scene, "--out", tmp_path / "objs", "--cache", tmp_path / "c", *FAST
+    )
+    assert code == 0, err
+    assert "3 objects" in out and "dropped: ground" in out
+    objects = load_object_set(tmp_path / "objs")
+    assert len(objects) == 3
+    manifest = objects.manifest
+    assert manifest["parameters"]["decomposition"]["coacd_fine_threshold"] == 0.3
+    # an existing output is kept unless --overwrite
+    code, _, err = _run(capsys, "preprocess", scene, "--out", tmp_path / "objs", *FAST)
+    assert code == 2 and "--overwrite" in err
+    code, out, _ = _run(
+        capsys,
+        "preprocess",
+        scene,
+        "--out",
+        tmp_path / "objs",
+        "--overwrite",
+        "--cache",
+        tmp_path / "c",
+        *FAST,
+    )
+    assert code == 0 and "3 objects reused from the cache" in out
+
+
+def test_points_scene_is_written(tmp_path, capsys):
+    code, _, _ = _run(capsys, "rocks", tmp_path / "p.ply", "--count", 2, "--points", 5000)
+    assert code == 0
+    code, _, err = _run(capsys, "rocks", tmp_path / "p.ply", "--count", 2)
+    assert code == 2 and "exists" in err
+    code, _, err = _run(capsys, "rocks", tmp_path / "p.xyz", "--count", 2)
+    assert code == 2 and ".obj or .ply" in err
+
+
+def _bad_inputs(tmp_path):
+    cases = {}
+    cases["missing"] = (tmp_path / "nope.obj", [], "nope.obj: scan file not found")
+    junk = tmp_path / "junk.stl"
+    junk.write_bytes(b"\x00\x01 this is not a mesh")
+    cases["not a mesh"] = (junk, [], "junk.stl: not a readable mesh")
+    text = tmp_path / "text.obj"
+    text.write_text("hello world\nv 1 2\n")
+    cases["not a mesh (obj)"] = (text, [], "text.obj: line 2: a vertex needs three numbers")
+    empty = tmp_path / "empty.obj"
+    empty.write_text("")
+    cases["empty file"] = (empty, [], "empty.obj: the scan file is empty")
+    nothing = tmp_path / "nothing.obj"
+    nothing.write_text("# exported by a scanner\no scene\n")
+    cases["empty scene"] = (nothing, [], "nothing.obj: the scan holds no vertices")
+    nan = tmp_path / "nan.obj"
+    nan.write_text("v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n")
+    cases["nan"] = (nan, [], "nan.obj: 1 vertices have NaN or infinite coordinates")
+    inf = tmp_path / "inf.obj"
+    inf.write_text("v 0 0 0\nv 1 0 0\nv 0 1 -inf\nf 1 2 3\n")
+    cases["inf"] = (inf, [], "inf.obj: 1 vertices have NaN or infinite coordinates")
+    crumbs = _obj(tmp_path / "crumbs.obj", _box(0.01), _box(0.005, (0.1, 0, 0)))
+    cases["nothing above threshold"] = (
+        crumbs,
+        [],
+        "crumbs.obj: no object above the size threshold",
+    )
+    quad = trimesh.Trimesh(
+        [[1, 0, 0], [1.1, 0, 0], [1.1, 0.1, 0], [1, 0.1, 0]], [[0, 1, 2], [0, 2, 3]]
+    )
+    flat = _obj(tmp_path / "flat.obj", _box(0.05), quad)
+    cases["zero volume"] = (flat, [], "obj_001: zero volume")
+    huge = _obj(tmp_path / "huge.obj", _box(2000.0))
+    cases["2 km rock"] = (huge, [], "huge.obj: object 0 is 2000 m across")
+    in_mm = _obj(tmp_path / "in_mm.obj", _box(200.0))
+    cases["absurd units"] = (in_mm, ["--units", "m"], "are --units right")
+    return cases
+
+
+CASES = [
+    "missing",
+    "not a mesh",
+    "not a mesh (obj)",
+    "empty file",
+    "empty scene",
+    "nan",
+    "inf",
+    "nothing above threshold",
+    "zero volume",
+    "2 km rock",
+    "absurd units",
+]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bad_input_gives_one_line_error(tmp_path, capsys, case):
+    path, extra, message = _bad_inputs(tmp_path)[case]
+    code, _, err = _run(
+        capsys,
+        "preprocess",
+        path,
+        "--out",
+        tmp_path / "out",
+        "--cache",
+        tmp_path / "c",
+        *extra,
+        *FAST,
+    )
+    assert code == 2
+    lines = [line for line in err.splitlines() if line.startswith("stackplan: error:")]
+    assert len(lines) == 1, err
+    assert message in lines[0]
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists(), "a failed run leaves no output"
+
+
+def test_same_box_in_mm_is_fine(tmp_path, capsys):
+    in_mm = _obj(tmp_path / "in_mm.obj", _box(200.0))
+    code, _, err = _run(
+        capsys,
+        "preprocess",
+        in_mm,
+        "--units",
+        "mm",
+        "--out",
+        tmp_path / "o",
+        "--cache",
+        tmp_path / "c",
+        *FAST,
+    )
+    assert code == 0, err
+    obj = load_object_set(tmp_path / "o").objects[0]
+    assert obj.mass_kg == pytest.approx(0.2**3 * 2650.0)
+    assert np.allclose(sorted(obj.extents_m), [0.2] * 3)
+
+
+def test_bad_parameter_is_one_line(tmp_path, capsys):
+    box = _obj(tmp_path / "box.obj", _box(0.1))
+    code, _, err = _run(capsys, "preprocess", box, "--out", tmp_path / "o", "--density-kg-m3", -1)
+    assert code == 2 and "density must be positive" in err
+
+
+def test_installed_command_runs(tmp_path):
+    """The console entry point, in a fresh interpreter."""
+    scene = tmp_path / "s.obj"
+    run = subprocess.run(
+        [sys.executable, "-m", "stackplan.cli.main", "rocks", str(scene), "--count", "2"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "stackplan.cli.main",
+            "preprocess",
+            str(tmp_path / "missing.obj"),
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 2
+    assert run.stderr.strip().splitlines()[-1].startswith("stackplan: error:")
+    assert "Traceback" not in run.stderr
