@@ -28,6 +28,7 @@ def register_planner(name: str, factory: PlannerFactory) -> None:
 
 def _load_builtin() -> None:
     # importing the planner modules registers them
+    import stackplan.planning.beam
     import stackplan.planning.paper  # noqa: F401
 
 

@@ -1,0 +1,129 @@
+"""An object's convex collision parts as plane sets, for geometric contact points.
+
+Physics collides an object through its convex parts (the coarse or fine decomposition written
+by ``stackplan preprocess``). Each part is the intersection of the half-spaces of its faces, so
+the signed distance of a point to the part is at least the largest of its plane distances (and
+exactly that inside and next to a face). That is enough to find the corners of one body that
+touch another: the polygon of support the engine's four-point manifold cannot give.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from stackplan.assets.objectdef import ObjectDef
+from stackplan.physics.pose import Pose
+
+_PART_KEYS = {"convex": "convex_parts", "full": "fine_parts"}
+
+
+@dataclass(frozen=True)
+class ConvexParts:
+    """Convex parts of one body in some frame.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float
+        Corners of every part, part after part.
+    vertex_starts : (k,) int
+        Index of each part's first corner in ``vertices``.
+    normals : (m, 3) float
+        Outward unit normals of every face plane, part after part.
+    offsets : (m,) float
+        ``normals[i] . x = offsets[i]`` on plane ``i``.
+    starts : (k,) int
+        Index of each part's first plane in ``normals``.
+    """
+
+    vertices: np.ndarray
+    vertex_starts: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+    starts: np.ndarray
+
+    def placed(self, pose: Pose) -> ConvexParts:
+        """The parts moved from the object frame by ``pose``."""
+        rotation = pose.rotation.as_matrix()
+        normals = self.normals @ rotation.T
+        return ConvexParts(
+            vertices=self.vertices @ rotation.T + pose.position,
+            vertex_starts=self.vertex_starts,
+            normals=normals,
+            offsets=self.offsets + normals @ pose.position,
+            starts=self.starts,
+        )
+
+    def _ranges(self, starts: np.ndarray, total: int) -> list[slice]:
+        ends = [*starts[1:].tolist(), total]
+        return [slice(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
+
+    def distance(self, points: np.ndarray, *, reach_m: float = 0.01) -> np.ndarray:
+        """(p,) float: signed distance bound of ``points`` (p, 3) to the union of the parts.
+
+        Exact inside a part and where the nearest feature is a face; a lower bound near edges
+        and corners. Points farther than ``reach_m`` from a part's bounding box are not
+        measured against it (their distance is reported as ``inf`` if no part is near).
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        best = np.full(len(points), np.inf)
+        if len(points) == 0:
+            return best
+        corner_ranges = self._ranges(self.vertex_starts, len(self.vertices))
+        plane_ranges = self._ranges(self.starts, len(self.normals))
+        for corners, planes in zip(corner_ranges, plane_ranges, strict=True):
+            box = self.vertices[corners]
+            low, high = box.min(axis=0) - reach_m, box.max(axis=0) + reach_m
+            near = np.flatnonzero(np.all((points >= low) & (points <= high), axis=1))
+            if len(near) == 0:
+                continue
+            depth = (points[near] @ self.normals[planes].T - self.offsets[planes]).max(axis=1)
+            best[near] = np.minimum(best[near], depth)
+        return best
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float: bounding box of all corners."""
+        return np.array([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+def convex_parts(meshes: list[trimesh.Trimesh]) -> ConvexParts:
+    """Plane sets of convex meshes (each is replaced by its convex hull)."""
+    vertices, normals, offsets, starts, vertex_starts = [], [], [], [], []
+    count = corners = 0
+    for mesh in meshes:
+        hull = mesh.convex_hull
+        face_normals = np.asarray(hull.face_normals, dtype=float)
+        origins = np.asarray(hull.vertices, dtype=float)[np.asarray(hull.faces)[:, 0]]
+        starts.append(count)
+        count += len(face_normals)
+        vertex_starts.append(corners)
+        corners += len(hull.vertices)
+        vertices.append(np.asarray(hull.vertices, dtype=float))
+        normals.append(face_normals)
+        offsets.append(np.einsum("ij,ij->i", face_normals, origins))
+    return ConvexParts(
+        vertices=np.vstack(vertices),
+        vertex_starts=np.asarray(vertex_starts, dtype=int),
+        normals=np.vstack(normals),
+        offsets=np.concatenate(offsets),
+        starts=np.asarray(starts, dtype=int),
+    )
+
+
+def collision_parts(obj: ObjectDef, definition: str) -> ConvexParts:
+    """The convex parts of ``obj``'s ``definition`` ("convex" or "full"), object frame.
+
+    Falls back to the convex hull of the full mesh when ``object.json`` lists no parts.
+    """
+    names = obj.metadata.get("files", {}).get(_PART_KEYS[definition], [])
+    meshes = [
+        trimesh.load(obj.folder / name, force="mesh", process=False)
+        for name in names
+        if (obj.folder / name).is_file()
+    ]
+    if not meshes:
+        meshes = [obj.load_mesh()]
+    return convex_parts(meshes)

@@ -1,0 +1,162 @@
+"""Small convex-polygon tools for support polygons (pure numpy, fast on a handful of corners).
+
+Polygons are ``(k, 2)`` float arrays of corners in counter-clockwise order. A polygon of one or
+two corners (a point or a segment of contact) is allowed: it has zero area and every point has
+a non-positive margin in it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
+
+
+def convex_hull_2d(points: np.ndarray, *, tolerance_m: float = 1e-6) -> np.ndarray:
+    """Counter-clockwise convex hull of planar points.
+
+    Parameters
+    ----------
+    points : (n, 2) float
+    tolerance_m : float
+        Points closer than this are merged; a hull thinner than this is a segment.
+
+    Returns
+    -------
+    (k, 2) float
+        ``k >= 3`` corners, or the two ends of a segment, or a single point.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(points) == 0:
+        raise ValueError("convex_hull_2d needs at least one point")
+    if len(points) >= 3:
+        try:
+            hull = ConvexHull(points)
+            corners = points[hull.vertices]  # counter-clockwise for 2-D input
+            if polygon_area(corners) > tolerance_m**2:
+                return corners
+        except QhullError:
+            pass
+    # degenerate: a segment along the main direction, or one point
+    centre = points.mean(axis=0)
+    spread = points - centre
+    if float(np.abs(spread).max(initial=0.0)) <= tolerance_m:
+        return centre[None, :]
+    direction = np.linalg.svd(spread, full_matrices=False)[2][0]
+    along = spread @ direction
+    return np.array([points[np.argmin(along)], points[np.argmax(along)]])
+
+
+def polygon_area(polygon: np.ndarray) -> float:
+    """Area of a simple polygon (shoelace formula); 0 for a point or a segment."""
+    polygon = np.asarray(polygon, dtype=float)
+    if len(polygon) < 3:
+        return 0.0
+    x, y = polygon[:, 0], polygon[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances from ``point`` (2,) to segments ``a[i]``-``b[i]`` (m, 2)."""
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.where(length2 > 0, np.einsum("ij,ij->i", point - a, ab) / np.maximum(length2, 1e-30), 0)
+    closest = a + np.clip(t, 0.0, 1.0)[:, None] * ab
+    return np.linalg.norm(point - closest, axis=1)
+
+
+def signed_margin(point: np.ndarray, polygon: np.ndarray) -> float:
+    """Distance from ``point`` to the edge of a convex ``polygon``: positive inside.
+
+    Parameters
+    ----------
+    point : (2,) float
+    polygon : (k, 2) float
+        Counter-clockwise convex polygon (``k`` may be 1 or 2: always non-positive then; 0:
+        ``-inf``, no support at all).
+
+    Returns
+    -------
+    float
+        Metres; the largest push of the point that keeps it inside, or minus its distance to
+        the polygon when outside.
+    """
+    point = np.asarray(point, dtype=float).reshape(2)
+    polygon = np.asarray(polygon, dtype=float).reshape(-1, 2)
+    if len(polygon) == 0:
+        return -np.inf
+    if len(polygon) == 1:
+        return -float(np.linalg.norm(point - polygon[0]))
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    if len(polygon) == 2:
+        return -float(_segment_distance(point, a[:1], b[:1])[0])
+    edge = b - a
+    # outward normal of a counter-clockwise edge (dx, dy) is (dy, -dx)
+    normal = np.column_stack([edge[:, 1], -edge[:, 0]])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+    outside = np.einsum("ij,ij->i", point - a, normal)
+    if np.all(outside <= 0.0):
+        return float(-outside.max())
+    return -float(_segment_distance(point, a, b).min())
+
+
+def clip_convex(subject: np.ndarray, clip: np.ndarray) -> np.ndarray:
+    """Intersection of two counter-clockwise convex polygons (Sutherland-Hodgman).
+
+    Returns
+    -------
+    (k, 2) float
+        The intersection, possibly with ``k = 0`` when they do not overlap.
+    """
+    output = np.asarray(subject, dtype=float).reshape(-1, 2)
+    clip = np.asarray(clip, dtype=float).reshape(-1, 2)
+    if len(clip) < 3 or len(output) < 3:
+        return np.zeros((0, 2))
+    for a, b in zip(clip, np.roll(clip, -1, axis=0), strict=True):
+        if len(output) == 0:
+            break
+        edge = b - a
+        side = edge[0] * (output[:, 1] - a[1]) - edge[1] * (output[:, 0] - a[0])  # >= 0 inside
+        result = []
+        for i in range(len(output)):
+            p, q = output[i], output[(i + 1) % len(output)]
+            sp, sq = side[i], side[(i + 1) % len(output)]
+            if sp >= 0:
+                result.append(p)
+            if (sp >= 0) != (sq >= 0):
+                t = sp / (sp - sq)
+                result.append(p + t * (q - p))
+        output = np.array(result).reshape(-1, 2)
+    return output
+
+
+def chebyshev_centre(polygon: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre and radius of the largest circle inside a convex polygon.
+
+    The point that can move furthest in any direction before leaving the polygon: where a
+    centre of mass is safest. For a point or a segment returns its centre and radius 0.
+
+    Returns
+    -------
+    centre : (2,) float
+    radius : float
+    """
+    polygon = np.asarray(polygon, dtype=float).reshape(-1, 2)
+    if len(polygon) < 3:
+        return polygon.mean(axis=0), 0.0
+    edge = np.roll(polygon, -1, axis=0) - polygon
+    normal = np.column_stack([edge[:, 1], -edge[:, 0]])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+    offset = np.einsum("ij,ij->i", normal, polygon)
+    # maximise r subject to n_i . c + r <= o_i
+    result = linprog(
+        c=[0.0, 0.0, -1.0],
+        A_ub=np.column_stack([normal, np.ones(len(normal))]),
+        b_ub=offset,
+        bounds=[(None, None), (None, None), (0.0, None)],
+        method="highs",
+    )
+    if not result.success:
+        return polygon.mean(axis=0), 0.0
+    return np.asarray(result.x[:2]), float(result.x[2])
