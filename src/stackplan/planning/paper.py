@@ -249,12 +249,6 @@ class Validity:
         return self.valid
 
 
-def count_touching(world: World, body: Body, other_uid: int, max_distance_m: float) -> int:
-    """Contact points between ``body`` and ``other_uid`` whose distance is <= ``max_distance_m``."""
-    points = world.client.getContactPoints(bodyA=body.uid, bodyB=other_uid)
-    return sum(1 for p in points if p[8] <= max_distance_m)
-
-
 def valid_pose(
     world: World,
     stack: Stack,
@@ -403,8 +397,9 @@ def evaluate_candidate(
 ) -> tuple[Validity, Cost | None]:
     """Test ``pose`` for the candidate: :func:`valid_pose`, then :func:`cost_pose` if valid.
 
-    Runs inside :meth:`World.snapshot`, so the world is exactly as before when it returns and
-    the result depends only on the world's state, the candidate and ``pose``.
+    Runs inside :meth:`World.snapshot`: poses, velocities and frozen flags are exactly as
+    before when it returns (the engine's contact bookkeeping is not; see
+    :func:`evaluate_object` for results that depend on nothing evaluated before).
     """
     with world.snapshot():
         validity = valid_pose(world, stack, candidate.body, pose, params=params)
