@@ -63,7 +63,7 @@ def split_components(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
 
 
 def ground_component(
-    components: list[trimesh.Trimesh], *, flatness: float = 0.05, min_cover: float = 0.9
+    components: list[trimesh.Trimesh], *, flatness: float = 0.1, min_cover: float = 0.9
 ) -> int | None:
     """Index of the component that is the ground, or None.
 
