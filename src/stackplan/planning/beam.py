@@ -273,7 +273,9 @@ class StableSearch:
             obj.id: resting_poses(obj.load_mesh(), params=params.resting, name=obj.id)
             for obj in objects
         }
-        self.sim = TowerSim(objects, simulation=simulation, params=params.release)
+        self.sim = TowerSim(
+            objects, simulation=simulation, params=params.release, surfaces=params.resting
+        )
         self._layer = 0
         self._tried = 0
         self._total = 0

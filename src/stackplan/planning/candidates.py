@@ -14,7 +14,8 @@ the top as flat:
 - top quality of the resting pose's top, and the large-stones-low share.
 
 The target point is chosen per object (its mass changes the sub-stack margins) among the
-Chebyshev centre of the top patch and points sampled inside it, maximising the smallest margin.
+Chebyshev centre of the top patch and points sampled inside it, minimising the predicted margin
+terms of the cost.
 Only the best-ranked candidates go to physics.
 """
 
@@ -54,7 +55,8 @@ class CandidateParams:
         Resting poses considered per object (most probable first).
     yaws : int
         Yaw angles tried per (object, resting pose) in physics, evenly spaced from a random
-        start.
+        start; they alternate between the best predicted target point and the top patch's
+        centre.
     simulated : int
         Candidates released in physics per layer (the best predicted first).
     per_object : int
@@ -215,35 +217,41 @@ def propose(
         others = [v for k, v in volumes.items() if k != obj.id]
         order = order_share(obj.volume_m3, others)
         if on_ground:
-            target, target_margin, substack = targets[0], np.inf, np.inf
+            options = [(targets[0], np.inf, np.inf)]
         else:
-            # the best target point for this object's mass: largest smallest margin
+            # the best target point for this object's mass: the least predicted margin cost
+            # (the new object's margin on the top patch, and the sub-stack margins below);
+            # ties (both margins beyond the scale) keep the earliest point, the patch's centre.
+            # The patch's centre is proposed too: the prediction treats the top as flat.
             masses = np.append(tower_masses_kg, obj.mass_kg)
-            best = (-np.inf, 0, np.inf)
+            scored = []
             for index, point in enumerate(targets):
                 sub = substack_margins(masses, np.vstack([coms, point]), state.interfaces).min(
                     initial=np.inf
                 )
-                score = min(top_margin[index], sub)
-                if score > best[0]:
-                    best = (score, index, sub)
-            target, target_margin, substack = targets[best[1]], top_margin[best[1]], best[2]
+                probe = StabilityTerms(top_margin[index], sub, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0)
+                scored.append((stability_cost(probe, weights), index, sub))
+            best = min(scored, key=lambda item: (item[0], item[1]))
+            options = [(targets[best[1]], top_margin[best[1]], best[2])]
+            if best[1] != 0 and np.linalg.norm(targets[best[1]] - targets[0]) > 0.005:
+                options.append((targets[0], top_margin[0], scored[0][2]))
         for pose in resting[obj.id][: params.poses_per_object]:
-            terms = StabilityTerms(
-                margin_m=float(min(pose.base_margin_m, target_margin)),
-                substack_margin_m=float(substack),
-                tilt_rad=float(top_tilt),
-                friction=obj.friction,
-                shift_m=0.0,
-                rock_rad=0.0,
-                top_quality=top_quality(pose.top, weights),
-                order=order,
-            )
-            cost = stability_cost(terms, weights)
             phase = float(rng.uniform(0.0, 2.0 * np.pi))
-            for aligned_flag, tilt in tilts:
-                for k in range(params.yaws):
-                    yaw = phase + 2.0 * np.pi * k / params.yaws
+            for k in range(params.yaws):
+                target, target_margin, substack = options[k % len(options)]
+                terms = StabilityTerms(
+                    margin_m=float(min(pose.base_margin_m, target_margin)),
+                    substack_margin_m=float(substack),
+                    tilt_rad=float(top_tilt),
+                    friction=obj.friction,
+                    shift_m=0.0,
+                    rock_rad=0.0,
+                    top_quality=top_quality(pose.top, weights),
+                    order=order,
+                )
+                cost = stability_cost(terms, weights)
+                yaw = phase + 2.0 * np.pi * k / params.yaws
+                for aligned_flag, tilt in tilts:
                     ranked.append(
                         (
                             cost,

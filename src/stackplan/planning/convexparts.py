@@ -83,6 +83,46 @@ class ConvexParts:
             best[near] = np.minimum(best[near], depth)
         return best
 
+    def vertical_extent(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where vertical lines through ``xy`` (p, 2) enter and leave the union of the parts.
+
+        A vertical line meets a convex part in the interval between its lowest upward-facing
+        and highest downward-facing plane crossings (if it passes inside every vertical
+        plane).
+
+        Returns
+        -------
+        bottom, top : (p,) float
+            Lowest and highest point of the union on each line (``inf`` and ``-inf`` where
+            the line misses every part).
+        """
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        bottom = np.full(len(xy), np.inf)
+        top = np.full(len(xy), -np.inf)
+        for corners, planes in zip(
+            self._ranges(self.vertex_starts, len(self.vertices)),
+            self._ranges(self.starts, len(self.normals)),
+            strict=True,
+        ):
+            box = self.vertices[corners]
+            near = np.flatnonzero(
+                np.all((xy >= box.min(axis=0)[:2]) & (xy <= box.max(axis=0)[:2]), axis=1)
+            )
+            if len(near) == 0:
+                continue
+            normal = self.normals[planes]
+            # height where each line crosses each plane: (d - n_x x - n_y y) / n_z
+            rest = self.offsets[planes] - xy[near] @ normal[:, :2].T  # (q, m)
+            nz = normal[:, 2]
+            up, down, side = nz > 1e-9, nz < -1e-9, np.abs(nz) <= 1e-9
+            high = (rest[:, up] / nz[up]).min(axis=1, initial=np.inf)
+            low = (rest[:, down] / nz[down]).max(axis=1, initial=-np.inf)
+            inside = np.all(rest[:, side] >= -1e-12, axis=1) & (low <= high)
+            hit = near[inside]
+            bottom[hit] = np.minimum(bottom[hit], low[inside])
+            top[hit] = np.maximum(top[hit], high[inside])
+        return bottom, top
+
     @property
     def bounds(self) -> np.ndarray:
         """(2, 3) float: bounding box of all corners."""
@@ -127,3 +167,40 @@ def collision_parts(obj: ObjectDef, definition: str) -> ConvexParts:
     if not meshes:
         meshes = [obj.load_mesh()]
     return convex_parts(meshes)
+
+
+def contact_region(
+    upper: ConvexParts,
+    lower: ConvexParts | None,
+    *,
+    band_m: float,
+    spacing_m: float = 0.003,
+) -> np.ndarray:
+    """(k, 2) grid points where ``upper`` rests on ``lower`` (None: the ground plane z = 0).
+
+    On a horizontal grid over the overlap of the two bodies, the vertical gap between the
+    underside of ``upper`` and the top of ``lower`` is measured; the points whose gap is within
+    ``band_m`` of the smallest are the contact region. Exact up to the grid spacing, including
+    contact regions whose corners are edge crossings (a box overhanging another), which no
+    corner of either body marks.
+    """
+    low, high = upper.bounds[0, :2], upper.bounds[1, :2]
+    if lower is not None:
+        low = np.maximum(low, lower.bounds[0, :2])
+        high = np.minimum(high, lower.bounds[1, :2])
+    if np.any(high < low):
+        return np.zeros((0, 2))
+    counts = np.maximum(2, np.ceil((high - low) / spacing_m).astype(int) + 1)
+    gx, gy = np.meshgrid(*(np.linspace(low[i], high[i], counts[i]) for i in range(2)))
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    bottom, _ = upper.vertical_extent(xy)
+    if lower is None:
+        floor = np.zeros(len(xy))
+    else:
+        _, floor = lower.vertical_extent(xy)
+    gap = bottom - floor
+    valid = np.isfinite(gap)
+    if not np.any(valid):
+        return np.zeros((0, 2))
+    closest = float(gap[valid].min())
+    return xy[valid & (gap <= closest + band_m)]

@@ -159,4 +159,24 @@ def chebyshev_centre(polygon: np.ndarray) -> tuple[np.ndarray, float]:
     )
     if not result.success:
         return polygon.mean(axis=0), 0.0
-    return np.asarray(result.x[:2]), float(result.x[2])
+    centre, radius = np.asarray(result.x[:2]), float(result.x[2])
+    # the largest circle is often not unique (any point of a rectangle's middle segment):
+    # prefer the area centroid when it is as good
+    centroid = polygon_centroid(polygon)
+    if signed_margin(centroid, polygon) >= radius - 1e-9:
+        return centroid, radius
+    return centre, radius
+
+
+def polygon_centroid(polygon: np.ndarray) -> np.ndarray:
+    """(2,) float: area centroid of a simple polygon (mean of the corners if degenerate)."""
+    polygon = np.asarray(polygon, dtype=float).reshape(-1, 2)
+    if len(polygon) < 3:
+        return polygon.mean(axis=0)
+    x, y = polygon[:, 0], polygon[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2.0
+    if abs(area) < 1e-15:
+        return polygon.mean(axis=0)
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)

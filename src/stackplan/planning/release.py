@@ -29,9 +29,9 @@ from scipy.spatial.transform import Rotation
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics import Body, Pose, SimParams, World
-from stackplan.planning.convexparts import ConvexParts, collision_parts
+from stackplan.planning.convexparts import ConvexParts, collision_parts, contact_region
 from stackplan.planning.polygons import convex_hull_2d
-from stackplan.planning.resting import SurfacePatch, top_patch
+from stackplan.planning.resting import RestingParams, SurfacePatch, top_patch
 
 log = logging.getLogger(__name__)
 
@@ -302,8 +302,8 @@ class _Touch:
 
     Attributes
     ----------
-    points : (n, 3) float
-        Geometric contact points (corners within the contact band).
+    points : (n, 2) float
+        Horizontal positions of contact points (the engine's and the geometric region's).
     normals : (m, 3) float
         The engine's contact normals, pointing up into the body.
     forces : (m,) float
@@ -334,12 +334,6 @@ def _support(touches: Sequence[_Touch]) -> tuple[np.ndarray, np.ndarray, np.ndar
     return convex_hull_2d(xy, tolerance_m=1e-4), last.normals, last.forces, on_ground
 
 
-def _near(points: np.ndarray, bounds: np.ndarray, reach_m: float) -> np.ndarray:
-    """The ``points`` (n, 3) inside ``bounds`` (2, 3) grown by ``reach_m``."""
-    inside = np.all((points >= bounds[0] - reach_m) & (points <= bounds[1] + reach_m), axis=1)
-    return points[inside]
-
-
 def _angle_between(a: Rotation, b: Rotation) -> float:
     return float((a.inv() * b).magnitude())
 
@@ -355,6 +349,8 @@ class TowerSim:
         Every object the search may place.
     simulation : SimParams
     params : ReleaseParams
+    surfaces : RestingParams
+        How the top patch of the tower is measured (as for resting poses).
     """
 
     def __init__(
@@ -363,8 +359,10 @@ class TowerSim:
         *,
         simulation: SimParams | None = None,
         params: ReleaseParams | None = None,
+        surfaces: RestingParams | None = None,
     ) -> None:
         self.params = params or ReleaseParams()
+        self.surfaces = surfaces or RestingParams()
         self.world = World(simulation)
         self.objects = {obj.id: obj for obj in objects}
         self.bodies: dict[str, Body] = {}
@@ -671,9 +669,10 @@ class TowerSim:
 
         The engine tells which bodies touch and gives the normals and forces, but its contact
         manifold keeps at most four points per pair and, at rest, often only two: too few for
-        a polygon of support. The points are therefore taken from the geometry: the corners of
-        either body's convex collision parts lying within ``contact_band_m`` of the other (of
-        the closest corners, since the engine may keep shapes a collision margin apart).
+        a polygon of support. The region is therefore taken from the geometry
+        (:func:`~stackplan.planning.convexparts.contact_region`): where the vertical gap
+        between the two bodies' collision parts is within ``contact_band_m`` of the smallest
+        (the engine may keep shapes a collision margin apart).
         """
         contacts = self.world.contacts(body)
         ground = self.world.ground_uid
@@ -681,25 +680,16 @@ class TowerSim:
         keep = np.isin(contacts.body_b, [*by_uid, ground]) & (contacts.distance < 0.002)
         band = self.params.contact_band_m
         mine = self._parts[body.obj.id].placed(self.world.pose(body))
-        points = [contacts.position_on_b[keep]]
+        points = [contacts.position_on_b[keep][:, :2]]
         for uid in np.unique(contacts.body_b[keep]):
             if uid == ground:
-                gaps = [mine.vertices[:, 2]]
-                sets = [mine.vertices]
+                points.append(contact_region(mine, None, band_m=band))
             else:
                 other = by_uid[int(uid)]
                 theirs = self._parts[other.obj.id].placed(self.world.pose(other))
-                # only corners near the other body can touch it
-                mine_near = _near(mine.vertices, theirs.bounds, 0.005)
-                theirs_near = _near(theirs.vertices, mine.bounds, 0.005)
-                gaps = [theirs.distance(mine_near), mine.distance(theirs_near)]
-                sets = [mine_near, theirs_near]
-            # the engine may keep shapes a collision margin apart: measure from the closest
-            closest = min(float(g.min(initial=np.inf)) for g in gaps)
-            for gap, vertices in zip(gaps, sets, strict=True):
-                points.append(vertices[gap <= closest + band])
+                points.append(contact_region(mine, theirs, band_m=band))
         return _Touch(
-            points=np.vstack([np.zeros((0, 3)), *points]),
+            points=np.vstack([np.zeros((0, 2)), *points]),
             normals=contacts.normal_on_b[keep],
             forces=contacts.normal_force[keep],
             on_ground=bool(np.any(contacts.body_b[keep] == ground)),
@@ -716,7 +706,11 @@ class TowerSim:
         bodies = [self.bodies[i] for i in ids]
         poses = tuple(self.world.pose(b) for b in bodies)
         hull = final.transform_points(self._hulls[object_id])
-        top = top_patch(hull)
+        top = top_patch(
+            hull,
+            tolerance_m=self.surfaces.top_tolerance_m,
+            max_tilt_rad=np.radians(self.surfaces.top_max_tilt_deg),
+        )
         top_z = max(
             state.top_z,
             float(hull[:, 2].max()),

@@ -58,7 +58,7 @@ class RestingParams:
     base_tolerance_m: float = field(
         default=0.0015, metadata={"help": "height band of the base polygon"}
     )
-    top_tolerance_m: float = field(default=0.004, metadata={"help": "depth band of the top patch"})
+    top_tolerance_m: float = field(default=0.0025, metadata={"help": "depth band of the top patch"})
     top_max_tilt_deg: float = field(
         default=25.0, metadata={"help": "steepest plane that counts as a top"}
     )
@@ -313,7 +313,7 @@ def _describe(
 
 
 def top_patch(
-    points: np.ndarray, *, tolerance_m: float = 0.004, max_tilt_rad: float = np.radians(25.0)
+    points: np.ndarray, *, tolerance_m: float = 0.0025, max_tilt_rad: float = np.radians(25.0)
 ) -> SurfacePatch:
     """The flattest, widest upward patch of a point set's convex hull.
 
