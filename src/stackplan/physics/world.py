@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -358,6 +358,30 @@ class World:
                 if (uid in static_before) != (uid in self._static):
                     self.set_static(body, uid in static_before)
             self.restore_state(state)
+            self.remove_state(state)
+
+    @contextlib.contextmanager
+    def checkpoint(self) -> Iterator[Callable[[], None]]:
+        """Save the state once; the block gets ``restore()``, to go back to it any number of times.
+
+        Restores what :meth:`snapshot` restores (poses, velocities, frozen flags), and leaves
+        the world restored at the end of the block. A try-then-undo loop that always undoes
+        to the same state saves once instead of once per try (``saveState`` serialises every
+        body and costs milliseconds; ``restoreState`` costs microseconds).
+        """
+        static_before = set(self._static)
+        state = self.save_state()
+
+        def restore() -> None:
+            for uid, body in self._bodies.items():
+                if (uid in static_before) != (uid in self._static):
+                    self.set_static(body, uid in static_before)
+            self.restore_state(state)
+
+        try:
+            yield restore
+        finally:
+            restore()
             self.remove_state(state)
 
 

@@ -33,6 +33,12 @@ from stackplan.planning.base import (
     ProgressEvent,
     Status,
 )
+from stackplan.planning.parallel import (
+    ObjectEvaluator,
+    ObjectTask,
+    SerialEvaluator,
+    make_evaluator,
+)
 from stackplan.planning.registry import register_planner
 from stackplan.planning.stack import Candidate, Level, Stack, SupportMode, ground_support
 from stackplan.planning.support import SupportPolygon
@@ -82,6 +88,23 @@ class PaperParams:
         support of the empty tower (the first object).
     max_layers : int or None
         Stop after this many objects (None: until nothing can be placed, as the paper).
+    early_stop : bool
+        Not the paper, off by default: end a candidate's simulations early. The validity test
+        accepts an object once it has rested for ``settle_steps`` steps in a row (on at least
+        ``min_contacts`` points, speeds below ``settle_speed_m_s`` and ``settle_spin_rad_s``,
+        kinetic energy below ``ke_stable_j``) instead of waiting for ``lambda_steps``, and
+        gives up as soon as ``lambda_steps`` can no longer be reached before
+        ``valid_max_steps``; the cost simulation ends once the object has rested for
+        ``settle_steps`` steps, or as soon as it touches the ground under a non-empty tower
+        (it fell off; infinite cost). See docs/performance.md for how often this changes a
+        decision.
+    settle_steps : int
+        Early stop: steps in a row at rest that count as settled.
+    settle_speed_m_s, settle_spin_rad_s : float
+        Early stop: "at rest" means linear speed and angular speed below these.
+    workers : int
+        Processes that evaluate candidates, this one included (0: one per core). Any number
+        gives the same plan (see :mod:`stackplan.planning.parallel`).
     """
 
     n_samples: int = field(
@@ -124,19 +147,51 @@ class PaperParams:
     max_layers: int | None = field(
         default=None, metadata={"help": "stop after this many objects (None: no limit)"}
     )
+    early_stop: bool = field(
+        default=False,
+        metadata={"help": "end simulations once the object has settled or failed (not the paper)"},
+    )
+    settle_steps: int = field(
+        default=60, metadata={"help": "early stop: steps in a row at rest that mean settled"}
+    )
+    settle_speed_m_s: float = field(
+        default=0.002, metadata={"help": "early stop: linear speed (m/s) under which it rests"}
+    )
+    settle_spin_rad_s: float = field(
+        default=0.02, metadata={"help": "early stop: angular speed (rad/s) under which it rests"}
+    )
+    workers: int = field(
+        default=1,
+        metadata={"help": "processes evaluating candidates (0: all cores); same plan for any"},
+    )
 
     def __post_init__(self) -> None:
         def need(ok: bool, message: str) -> None:
             if not ok:
                 raise ParameterError(message)
 
-        for name in ("n_samples", "lambda_steps", "min_contacts", "valid_max_steps", "cost_steps"):
+        for name in (
+            "n_samples",
+            "lambda_steps",
+            "min_contacts",
+            "valid_max_steps",
+            "cost_steps",
+            "settle_steps",
+        ):
             value = getattr(self, name)
             need(
                 isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 1,
                 f"{name} must be an integer >= 1, got {value!r}",
             )
-        for name in ("epsilon_m", "ke_stable_j", "beta1", "beta2", "ground_half_width_m"):
+        for name in (
+            "epsilon_m",
+            "ke_stable_j",
+            "beta1",
+            "beta2",
+            "ground_half_width_m",
+            "settle_speed_m_s",
+            "settle_spin_rad_s",
+        ):
             value = getattr(self, name)
             need(
                 isinstance(value, int | float) and math.isfinite(value) and value > 0,
@@ -163,6 +218,16 @@ class PaperParams:
         need(
             self.max_layers is None or (isinstance(self.max_layers, int) and self.max_layers >= 1),
             f"max_layers must be None or an integer >= 1, got {self.max_layers!r}",
+        )
+        need(
+            isinstance(self.early_stop, bool),
+            f"early_stop must be true or false, got {self.early_stop!r}",
+        )
+        need(
+            isinstance(self.workers, int | np.integer)
+            and not isinstance(self.workers, bool)
+            and self.workers >= 0,
+            f"workers must be an integer >= 0 (0: all cores), got {self.workers!r}",
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -265,6 +330,12 @@ def valid_pose(
     top of the tower; when the count reaches ``lambda_steps`` the body is stable if its
     kinetic energy is below ``ke_stable_j``. Gives up after ``valid_max_steps``. The body is
     frozen before returning, as in the paper.
+
+    With ``params.early_stop`` (not the paper) the body is accepted once it has rested for
+    ``settle_steps`` steps in a row on at least ``min_contacts`` points with an upper bound of
+    its kinetic energy below ``ke_stable_j`` (reason "stable", fewer steps), and the test ends
+    as "step_cap" as soon as the count can no longer reach ``lambda_steps`` within
+    ``valid_max_steps`` (the same verdict as the full run, earlier).
     """
     stack.freeze(True)
     world.set_pose(body, pose)
@@ -278,9 +349,11 @@ def valid_pose(
         client.getContactPoints,
     )
     uid, min_contacts, reach = body.uid, params.min_contacts, params.contact_distance_m
-    run = 0
+    lambda_steps, cap = params.lambda_steps, params.valid_max_steps
+    early, rest = params.early_stop, _RestTest(body, params)
+    run = calm = 0
     result: Validity | None = None
-    for n in range(1, params.valid_max_steps + 1):
+    for n in range(1, cap + 1):
         step()
         x, y, _ = position_of(uid)[0]
         if not (x_min <= x <= x_max and y_min <= y <= y_max):
@@ -288,15 +361,48 @@ def valid_pose(
             break
         touching = sum(1 for p in contacts_of(bodyA=uid, bodyB=top) if p[8] <= reach)
         run = run + 1 if touching >= min_contacts else 0
-        if run >= params.lambda_steps:
+        if run >= lambda_steps:
             energy = world.kinetic_energy(body)
             stable = energy < params.ke_stable_j
             result = Validity(stable, "stable" if stable else "moving", n, energy)
             break
+        if early:
+            if n + lambda_steps - run > cap:  # the count cannot reach lambda before the cap
+                result = Validity(False, "step_cap", n, world.kinetic_energy(body))
+                break
+            calm = calm + 1 if run and rest(client) else 0
+            if calm >= params.settle_steps:
+                result = Validity(True, "stable", n, world.kinetic_energy(body))
+                break
     if result is None:
         result = Validity(False, "step_cap", params.valid_max_steps, world.kinetic_energy(body))
     world.set_static(body, True)
     return result
+
+
+class _RestTest:
+    """Early stop: is the body at rest now (both speeds low, energy surely below E_k,stable)?
+
+    The rotational energy is bounded by the largest principal moment times the squared
+    angular speed, so an accepted body's kinetic energy is below ``ke_stable_j`` for sure.
+    """
+
+    def __init__(self, body: Body, params: PaperParams) -> None:
+        self.uid = body.uid
+        self.mass = body.obj.mass_kg
+        self.inertia = float(np.max(body.obj.inertia_diagonal_kg_m2))
+        self.speed2 = params.settle_speed_m_s**2
+        self.spin2 = params.settle_spin_rad_s**2
+        self.energy = params.ke_stable_j
+
+    def __call__(self, client: Any) -> bool:
+        (vx, vy, vz), (wx, wy, wz) = client.getBaseVelocity(self.uid)
+        speed2, spin2 = vx * vx + vy * vy + vz * vz, wx * wx + wy * wy + wz * wz
+        return (
+            speed2 < self.speed2
+            and spin2 < self.spin2
+            and 0.5 * (self.mass * speed2 + self.inertia * spin2) < self.energy
+        )
 
 
 # -- cost_pose -----------------------------------------------------------------------------
@@ -318,6 +424,11 @@ class Cost:
         Contact points counted in S.
     tower_shift_m : float
         Largest movement of a tower body from its planned pose during the simulation.
+    steps : int
+        Steps simulated (``cost_steps`` unless stopped early).
+    ending : str
+        "steps" (ran ``cost_steps``), or with ``early_stop``: "settled" (at rest for
+        ``settle_steps``) or "fell" (touched the ground under a non-empty tower; cost ``inf``).
     """
 
     cost: float
@@ -326,6 +437,8 @@ class Cost:
     pose: Pose
     contacts: int
     tower_shift_m: float
+    steps: int = 0
+    ending: str = "steps"
 
     @property
     def support_area_m2(self) -> float:
@@ -355,10 +468,18 @@ def cost_pose(
     that fell off the top has none: A = 0 and the cost is infinite), and takes its
     kinetic energy E. Switches the object back to its convex definition (at its resting pose)
     before returning. The tower is left released; the search restores it by snapshot.
+
+    With ``params.early_stop`` (not the paper) the simulation ends once the object has rested
+    for ``settle_steps`` steps, or as soon as it touches the ground under a non-empty tower
+    (it fell off: the cost is infinite).
     """
     body = candidate.activate("full", pose)
     stack.freeze(False)
-    world.step(params.cost_steps)
+    if params.early_stop:
+        steps, ending = _settle(world, stack, body, params)
+    else:
+        world.step(params.cost_steps)
+        steps, ending = params.cost_steps, "steps"
     points = world.contacts(body, stack.top_uid)
     touching = points.distance <= params.contact_distance_m
     support = SupportPolygon.from_points(points.position_on_b[touching])
@@ -367,13 +488,32 @@ def cost_pose(
     shift = stack.shift_m()
     candidate.activate("convex", rest, dynamic=False)
     return Cost(
-        cost=pose_cost(support.area_m2, energy, params),
+        cost=math.inf if ending == "fell" else pose_cost(support.area_m2, energy, params),
         support=support,
         kinetic_energy_j=energy,
         pose=rest,
         contacts=int(touching.sum()),
         tower_shift_m=shift,
+        steps=steps,
+        ending=ending,
     )
+
+
+def _settle(world: World, stack: Stack, body: Body, params: PaperParams) -> tuple[int, str]:
+    """Early stop of the cost simulation: steps taken and why it ended."""
+    client, ground = world.client, world.ground_uid
+    step, contacts_of = client.stepSimulation, client.getContactPoints
+    uid, reach, on_tower = body.uid, params.contact_distance_m, len(stack) > 0
+    rest = _RestTest(body, params)
+    calm = 0
+    for n in range(1, params.cost_steps + 1):
+        step()
+        if on_tower and any(p[8] <= reach for p in contacts_of(bodyA=uid, bodyB=ground)):
+            return n, "fell"
+        calm = calm + 1 if rest(client) else 0
+        if calm >= params.settle_steps:
+            return n, "settled"
+    return params.cost_steps, "steps"
 
 
 # -- next_best_pose_search -----------------------------------------------------------------
@@ -457,7 +597,10 @@ def evaluate_object(
 
     The world (``world`` after :meth:`World.reset`, or a new one) holds the stack (frozen, at
     its planned poses) and the object; each orientation becomes a pose by :func:`pose_above`
-    and is evaluated in turn, each inside a snapshot. The result depends on the arguments only
+    and is evaluated in turn (:func:`valid_pose`, then :func:`cost_pose` if valid), the world
+    restored after each to the state saved once before the first (the same as a
+    :meth:`World.snapshot` around each, which would save it again every time; tested). The
+    result depends on the arguments only
     (an empty world, nothing random), so objects can be evaluated in any order or in parallel
     with the same outcome. The engine keeps bookkeeping that a restored state does not undo
     (the order of its contact manifolds), which is why every object starts from an empty world.
@@ -476,10 +619,12 @@ def evaluate_object(
         ground=ground_support(params.ground_half_width_m),
         support_mode=params.stack_support,
     )
-    with Candidate(world, obj) as candidate:
+    with Candidate(world, obj) as candidate, world.checkpoint() as restore:
         for sample, rotation in enumerate(rotations):
             pose = pose_above(world, stack, candidate.body, rotation, params=params)
-            validity, cost = evaluate_candidate(world, stack, candidate, pose, params=params)
+            validity = valid_pose(world, stack, candidate.body, pose, params=params)
+            cost = cost_pose(world, stack, candidate, pose, params=params) if validity else None
+            restore()
             trials.append(Trial(sample, pose, validity, cost))
             if on_trial is not None:
                 on_trial(trials[-1])
@@ -492,15 +637,19 @@ def search_layer(
     *,
     rng: np.random.Generator,
     params: PaperParams,
-    world: World,
+    world: World | None = None,
+    evaluator: ObjectEvaluator | None = None,
     layer: int = 0,
     progress: ProgressCallback | None = None,
 ) -> tuple[int | None, Trial | None, LayerRecord]:
     """One pass of the paper's outer loop: every object, ``n_samples`` candidates each.
 
     The orientations are drawn from ``rng`` object by object, sample by sample, as the paper's
-    loop draws them; each object is then evaluated by :func:`evaluate_object`. The candidate of
-    least finite cost wins (ties go to the first, as ``cost < least_cost`` in the paper).
+    loop draws them, before anything is evaluated (evaluating draws nothing, so this is the
+    loop's order); each object is then evaluated by :func:`evaluate_object`, in ``world`` one
+    after the other or by ``evaluator`` (for example in several processes,
+    :mod:`stackplan.planning.parallel`; the trials are the same). The candidate of least finite
+    cost wins (ties go to the first in loop order, as ``cost < least_cost`` in the paper).
 
     Returns
     -------
@@ -512,43 +661,63 @@ def search_layer(
     """
     start = time.perf_counter()
     total = len(objects) * params.n_samples
+    tasks = [
+        ObjectTask(
+            levels=tuple(levels),
+            obj=obj,
+            rotations=tuple(
+                sample_orientation(rng, params.orientation) for _ in range(params.n_samples)
+            ),
+        )
+        for obj in objects
+    ]
+    tried = 0
+    lowest = math.inf  # the least cost so far, for progress displays only
+
+    def report(_index: int, trial: Trial) -> None:
+        nonlocal tried, lowest
+        tried += 1
+        if trial.cost is not None:
+            lowest = min(lowest, trial.cost.cost)
+        if progress is not None:
+            progress(
+                ProgressEvent(
+                    layer=layer,
+                    candidates_tried=tried,
+                    candidates_total=total,
+                    best_cost=None if math.isinf(lowest) else lowest,
+                    placed=len(levels),
+                )
+            )
+
+    if evaluator is None:
+        with SerialEvaluator(params, world=world) as serial:
+            results = serial.evaluate(tasks, on_trial=report)
+    else:
+        results = evaluator.evaluate(tasks, on_trial=report)
+
     best: Trial | None = None
     best_index: int | None = None
     least_cost = math.inf
-    tried = valid = 0
+    valid = steps = 0
     outcomes: dict[str, int] = {}
-    for index, obj in enumerate(objects):
-        rotations = [sample_orientation(rng, params.orientation) for _ in range(params.n_samples)]
-
-        def judge(trial: Trial, index: int = index) -> None:
-            nonlocal tried, valid, least_cost, best, best_index
-            tried += 1
+    for index, trials in enumerate(results):
+        for trial in trials:
             outcomes[trial.validity.reason] = outcomes.get(trial.validity.reason, 0) + 1
+            steps += trial.validity.steps + (trial.cost.steps if trial.cost is not None else 0)
             if trial.validity:
                 valid += 1
                 if trial.cost is not None and trial.cost.cost < least_cost:
                     least_cost = trial.cost.cost
                     best, best_index = trial, index
-            if progress is not None:
-                progress(
-                    ProgressEvent(
-                        layer=layer,
-                        candidates_tried=tried,
-                        candidates_total=total,
-                        best_cost=None if best is None else least_cost,
-                        placed=len(levels),
-                    )
-                )
-
-        evaluate_object(levels, obj, rotations, params=params, world=world, on_trial=judge)
     record = LayerRecord(
         layer=layer,
-        candidates=tried,
+        candidates=sum(len(trials) for trials in results),
         valid=valid,
         best_cost=None if best is None else least_cost,
         chosen=None if best_index is None else objects[best_index].id,
         seconds=time.perf_counter() - start,
-        extra={"outcomes": dict(sorted(outcomes.items()))},
+        extra={"outcomes": dict(sorted(outcomes.items())), "steps": steps},
     )
     return best_index, best, record
 
@@ -560,6 +729,7 @@ def next_best_pose_search(
     params: PaperParams | None = None,
     simulation: SimParams | None = None,
     progress: ProgressCallback | None = None,
+    evaluator: ObjectEvaluator | None = None,
 ) -> PlanResult:
     """The paper's greedy search (section 4.2.1).
 
@@ -578,49 +748,61 @@ def next_best_pose_search(
     simulation : SimParams
     progress : callable, optional
         Called with a :class:`ProgressEvent` after every candidate.
+    evaluator : ObjectEvaluator, optional
+        Evaluates the candidates (left open); by default one made for ``params.workers``
+        (:func:`~stackplan.planning.parallel.make_evaluator`) for this search.
     """
     params = params or PaperParams()
+    if evaluator is None:
+        with make_evaluator(params, simulation=simulation) as own:
+            return next_best_pose_search(
+                objects,
+                rng=rng,
+                params=params,
+                simulation=simulation,
+                progress=progress,
+                evaluator=own,
+            )
     start = time.perf_counter()
     remaining = list(objects)
     levels: list[Level] = []
     placements: list[Placement] = []
     trace: list[LayerRecord] = []
     status = Status.NO_VALID_CANDIDATE
-    with World(simulation) as world:
-        while True:
-            if not remaining:
-                status = Status.ALL_PLACED
-                break
-            if params.max_layers is not None and len(levels) >= params.max_layers:
-                status = Status.LIMIT_REACHED
-                break
-            layer = len(levels)
-            index, trial, record = search_layer(
-                levels,
-                remaining,
-                rng=rng,
-                params=params,
-                world=world,
-                layer=layer,
-                progress=progress,
-            )
-            trace.append(record)
-            if index is None or trial is None or trial.cost is None:
-                status = Status.NO_VALID_CANDIDATE
-                break
-            obj = remaining.pop(index)
-            placement = _placement(obj, trial, layer)
-            placements.append(placement)
-            levels.append(Level(obj=obj, pose=placement.pose, support=trial.cost.support))
-            log.info(
-                "layer %d: placed %s (cost %.4g, %d of %d candidates valid, %.1f s)",
-                layer,
-                obj.id,
-                placement.cost,
-                record.valid,
-                record.candidates,
-                record.seconds,
-            )
+    while True:
+        if not remaining:
+            status = Status.ALL_PLACED
+            break
+        if params.max_layers is not None and len(levels) >= params.max_layers:
+            status = Status.LIMIT_REACHED
+            break
+        layer = len(levels)
+        index, trial, record = search_layer(
+            levels,
+            remaining,
+            rng=rng,
+            params=params,
+            evaluator=evaluator,
+            layer=layer,
+            progress=progress,
+        )
+        trace.append(record)
+        if index is None or trial is None or trial.cost is None:
+            status = Status.NO_VALID_CANDIDATE
+            break
+        obj = remaining.pop(index)
+        placement = _placement(obj, trial, layer)
+        placements.append(placement)
+        levels.append(Level(obj=obj, pose=placement.pose, support=trial.cost.support))
+        log.info(
+            "layer %d: placed %s (cost %.4g, %d of %d candidates valid, %.1f s)",
+            layer,
+            obj.id,
+            placement.cost,
+            record.valid,
+            record.candidates,
+            record.seconds,
+        )
     return PlanResult(
         placements=tuple(placements),
         status=status,
