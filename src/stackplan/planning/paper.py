@@ -332,7 +332,8 @@ def valid_pose(
     frozen before returning, as in the paper.
 
     With ``params.early_stop`` (not the paper) the body is accepted once it has rested for
-    ``settle_steps`` steps in a row on at least ``min_contacts`` points with an upper bound of
+    ``settle_steps`` steps in a row (read every ``REST_CHECK_STEPS`` steps) on at least
+    ``min_contacts`` points with an upper bound of
     its kinetic energy below ``ke_stable_j`` (reason "stable", fewer steps), and the test ends
     as "step_cap" as soon as the count can no longer reach ``lambda_steps`` within
     ``valid_max_steps`` (the same verdict as the full run, earlier).
@@ -370,14 +371,23 @@ def valid_pose(
             if n + lambda_steps - run > cap:  # the count cannot reach lambda before the cap
                 result = Validity(False, "step_cap", n, world.kinetic_energy(body))
                 break
-            calm = calm + 1 if run and rest(client) else 0
-            if calm >= params.settle_steps:
-                result = Validity(True, "stable", n, world.kinetic_energy(body))
-                break
+            if not run:
+                calm = 0
+            elif n % REST_CHECK_STEPS == 0:
+                calm = calm + REST_CHECK_STEPS if rest(client) else 0
+                if calm >= params.settle_steps:
+                    result = Validity(True, "stable", n, world.kinetic_energy(body))
+                    break
     if result is None:
         result = Validity(False, "step_cap", params.valid_max_steps, world.kinetic_energy(body))
     world.set_static(body, True)
     return result
+
+
+#: Early stop: velocities (and, in the cost simulation, ground contact) are read every this
+#: many steps, not every step; a body counts as settled after ``settle_steps`` steps whose
+#: readings all found it at rest.
+REST_CHECK_STEPS = 5
 
 
 class _RestTest:
@@ -508,9 +518,11 @@ def _settle(world: World, stack: Stack, body: Body, params: PaperParams) -> tupl
     calm = 0
     for n in range(1, params.cost_steps + 1):
         step()
+        if n % REST_CHECK_STEPS:
+            continue
         if on_tower and any(p[8] <= reach for p in contacts_of(bodyA=uid, bodyB=ground)):
             return n, "fell"
-        calm = calm + 1 if rest(client) else 0
+        calm = calm + REST_CHECK_STEPS if rest(client) else 0
         if calm >= params.settle_steps:
             return n, "settled"
     return params.cost_steps, "steps"
