@@ -25,10 +25,10 @@ import logging
 import os
 import shutil
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from importlib import resources
-from multiprocessing import get_all_start_methods, get_context
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Literal
 
@@ -396,23 +396,22 @@ def _unpack(data: bytes) -> ObjectResult:
     return ObjectResult(full, parts["convex"], parts["fine"], props, info["notes"], 0.0)
 
 
-def _cached_or_computed(job: tuple) -> tuple[str, bool, float]:
-    """Worker: the object's result from the cache, or computed and stored there.
+def _load_cached(path: Path) -> ObjectResult | None:
+    """The cached result at ``path``, or None if there is none (or it is unreadable)."""
+    if not path.is_file():
+        return None
+    try:
+        return _unpack(path.read_bytes())
+    except (OSError, ValueError, KeyError, json.JSONDecodeError):
+        log.warning("%s: unreadable cache entry, recomputing", path)
+        return None
 
-    Returns (object id, came from cache, seconds). The object folder is written by the caller.
-    """
-    object_id, vertices, faces, params, cache_file = job
+
+def _compute_packed(job: tuple) -> tuple[str, bytes]:
+    """Worker: process one object; returns its id and its packed result (see :func:`_pack`)."""
+    object_id, vertices, faces, params = job
     mesh = trimesh.Trimesh(vertices, faces, process=False)
-    path = Path(cache_file)
-    if path.is_file():
-        try:
-            _unpack(path.read_bytes())
-            return object_id, True, 0.0
-        except (OSError, ValueError, KeyError, json.JSONDecodeError):
-            log.warning("%s: unreadable cache entry, recomputing", path)
-    result = process_object(mesh, params, name=object_id)
-    atomic_write_bytes(path, _pack(result))
-    return object_id, False, result.seconds
+    return object_id, _pack(process_object(mesh, params, name=object_id))
 
 
 def default_cache_dir() -> Path:
@@ -483,6 +482,8 @@ def preprocess_scan(
     params : PreprocessParams
     workers : int or None
         Worker processes for the per-object stage; None or 0 = all cores, 1 = in this process.
+        Workers are spawned (not forked), so a script calling this with several workers needs
+        the usual ``if __name__ == "__main__":`` guard.
     cache_dir : path-like or None
         Where per-object results are cached (default :func:`default_cache_dir` / ``objects``).
     overwrite : bool
@@ -524,39 +525,48 @@ def preprocess_scan(
     ids = [f"obj_{index:03d}" for index in range(len(found.meshes))]
     hashes = [object_hash(mesh, params) for mesh in found.meshes]
     jobs = [
-        (object_id, mesh.vertices, mesh.faces, params, str(cache / f"{digest}.npz"))
-        for object_id, mesh, digest in zip(ids, found.meshes, hashes, strict=True)
+        (object_id, np.asarray(mesh.vertices), np.asarray(mesh.faces), params)
+        for object_id, mesh in zip(ids, found.meshes, strict=True)
     ]
     total = len(jobs)
     if not workers:
         workers = os.cpu_count() or 1
-    reused: list[str] = []
-    done = 0
-    report("objects", 0, total)
-    if workers <= 1 or total == 1:
-        outcomes = map(_cached_or_computed, jobs)
-        pool = None
+    results: dict[str, ObjectResult] = {}
+    for object_id, digest in zip(ids, hashes, strict=True):
+        cached = _load_cached(cache / f"{digest}.npz")
+        if cached is not None:
+            results[object_id] = cached
+    reused = [object_id for object_id in ids if object_id in results]
+    todo = [job for job in jobs if job[0] not in results]
+    report("objects", len(results), total)
+    digests = dict(zip(ids, hashes, strict=True))
+
+    def finish(object_id: str, packed: bytes) -> None:
+        atomic_write_bytes(cache / f"{digests[object_id]}.npz", packed)
+        results[object_id] = _unpack(packed)
+        report("objects", len(results), total, object_id)
+
+    if workers <= 1 or len(todo) <= 1:
+        for job in todo:
+            finish(*_compute_packed(job))
     else:
-        # fork: no import guard needed in the caller's script; the workers touch no threads
-        method = "fork" if "fork" in get_all_start_methods() else "spawn"
-        pool = ProcessPoolExecutor(max_workers=min(workers, total), mp_context=get_context(method))
-        outcomes = pool.map(_cached_or_computed, jobs)
-    try:
-        for object_id, from_cache, _ in outcomes:
-            if from_cache:
-                reused.append(object_id)
-            done += 1
-            report("objects", done, total, object_id)
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
+        # spawn, not fork: CoACD's OpenMP runtime is not fork-safe once it has run in this
+        # process (a forked worker hangs). Callers' scripts need the usual __main__ guard.
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(todo)), mp_context=get_context("spawn")
+        )
+        try:
+            futures = [pool.submit(_compute_packed, job) for job in todo]
+            for future in as_completed(futures):
+                finish(*future.result())
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     with atomic_directory(out_dir) as tmp:
-        for object_id, digest, job in zip(ids, hashes, jobs, strict=True):
-            result = _unpack(Path(job[4]).read_bytes())
+        for object_id, digest in zip(ids, hashes, strict=True):
             _write_object(
                 tmp / object_id,
                 object_id,
-                result,
+                results[object_id],
                 scan=scan,
                 scan_sha256=scan_sha256,
                 input_sha256=digest,

@@ -50,7 +50,7 @@ def test_open_mesh_falls_back_to_a_reconstructed_closed_surface():
     opened = trimesh.Trimesh(sphere.vertices, sphere.faces[keep])
     opened.remove_unreferenced_vertices()
     assert not opened.is_watertight
-    closed, method, notes = close_mesh(opened)
+    closed, method, notes = close_mesh(opened, resolution=40)
     assert closed.is_watertight
     assert method in ("reconstructed-surface (open mesh)", "closed-mesh (holes filled)")
     assert closed.volume == pytest.approx(sphere.volume, rel=0.1)
