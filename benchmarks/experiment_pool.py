@@ -8,13 +8,16 @@ be: every run's subset and seeds derive from the base seed, not from the worker 
     python benchmarks/experiment_pool.py --objects out/rocks30 --workers 1,2
 
 The machine may be shared: the load average before and after each measurement is printed with
-it, so a disturbed measurement can be recognised.
+it, and "cores used" (the workers' CPU time over the wall time) shows how much of the machine the
+workers actually got, so a measurement disturbed by other work can be recognised. Give a worker
+count twice (``--workers 1,2,1,2``) to see the spread.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -23,7 +26,14 @@ from stackplan.experiments.config import PlannerEntry, SweepConfig
 from stackplan.experiments.executors import PoolExecutor, available_cores
 from stackplan.experiments.runner import run_sweep
 
-TIMING = ("planning_seconds", "verify_seconds", "wall_seconds", "worker", "finished_at")
+TIMING = (
+    "planning_seconds",
+    "verify_seconds",
+    "wall_seconds",
+    "cpu_seconds",
+    "worker",
+    "finished_at",
+)
 
 
 def comparable(records) -> list[dict]:
@@ -53,16 +63,20 @@ def main() -> None:
     rows = []
     reference = None
     with tempfile.TemporaryDirectory() as tmp:
-        for workers in counts:
+        for index, workers in enumerate(counts):
             load_before = os.getloadavg()[0]
+            usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu_before = usage.ru_utime + usage.ru_stime
             started = time.perf_counter()
             summary = run_sweep(
                 config,
-                results_path=Path(tmp) / f"w{workers}.jsonl",
+                results_path=Path(tmp) / f"{index}_w{workers}.jsonl",
                 executor=PoolExecutor(workers),
                 save_plans=False,
             )
             wall = time.perf_counter() - started
+            usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # workers are joined by now
+            cores_used = (usage.ru_utime + usage.ru_stime - cpu_before) / wall
             result = comparable(summary.records)
             reference = reference if reference is not None else (wall, result)
             rows.append(
@@ -74,6 +88,7 @@ def main() -> None:
                     reference[0] / wall,
                     result == reference[1],
                     sum(r.planning_seconds for r in summary.records),
+                    cores_used,
                     load_before,
                     os.getloadavg()[0],
                 )
@@ -85,14 +100,14 @@ def main() -> None:
     )
     header = (
         "| workers | runs | wall (s) | runs/min | speed-up | identical | planning sum (s) "
-        "| load before | load after |"
+        "| cores used | load before | load after |"
     )
     print(header)
-    print("|---:|---:|---:|---:|---:|---|---:|---:|---:|")
-    for w, n, wall, rate, speedup, same, planning, before, after in rows:
+    print("|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|")
+    for w, n, wall, rate, speedup, same, planning, cores, before, after in rows:
         print(
             f"| {w} | {n} | {wall:.1f} | {rate:.2f} | {speedup:.2f} | {'yes' if same else 'NO'} "
-            f"| {planning:.1f} | {before:.1f} | {after:.1f} |"
+            f"| {planning:.1f} | {cores:.2f} | {before:.1f} | {after:.1f} |"
         )
 
 

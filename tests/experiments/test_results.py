@@ -96,3 +96,11 @@ def test_overwrite_empties_the_file_under_the_lock(tmp_path, make_record):
         with pytest.raises(InputFileError, match="another sweep is writing"):
             ResultsWriter(path, truncate=True)
     assert len(read_results(path)) == 1
+
+
+def test_records_written_before_optional_fields_existed_still_load(make_record):
+    data = make_record().to_dict()
+    for key in ("plan_file", "cpu_seconds", "extra"):
+        del data[key]
+    record = RunRecord.from_dict(data)
+    assert record.cpu_seconds is None and record.plan_file is None

@@ -21,7 +21,14 @@ from stackplan.planning.planfile import load_plan
 #: Small planner settings so that a run takes a fraction of a second.
 FAST = {"n_samples": 2, "lambda_steps": 120, "valid_max_steps": 400, "cost_steps": 60}
 VERIFY = {"settle_s": 0.3, "hold_s": 0.5}
-TIMING = ("planning_seconds", "verify_seconds", "wall_seconds", "worker", "finished_at")
+TIMING = (
+    "planning_seconds",
+    "verify_seconds",
+    "wall_seconds",
+    "cpu_seconds",
+    "worker",
+    "finished_at",
+)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +76,7 @@ def test_the_pool_sweep_records_every_run_once(pool_sweep, tiny_set):
         assert record.cell["n_objects"] == len(record.objects)
         assert set(record.placed) <= set(record.objects)
         assert 1 <= record.count <= len(record.objects)
-        assert record.height_m > 0 and record.planning_seconds > 0
+        assert record.height_m > 0 and record.planning_seconds > 0 and record.cpu_seconds > 0
         assert record.parameters == FAST
         plan = load_plan(summary.results_path.parent / record.plan_file)
         assert plan.seed == record.seed and plan.object_ids == record.placed

@@ -250,6 +250,7 @@ def plot_density(records: Sequence[RunRecord], *, metric: str = "count", title: 
         grid = np.linspace(-0.05 * span, 1.15 * span, 400)
         xlabel = "tower height (m)"
 
+    drew_curve = False
     fig = _figure(4.2 * len(planners) + 0.6, 3.6)
     panels = np.atleast_1d(
         fig.subplots(1, len(planners), sharex=True, sharey=True, squeeze=False)[0]
@@ -272,13 +273,25 @@ def plot_density(records: Sequence[RunRecord], *, metric: str = "count", title: 
                 )
             else:
                 panel.plot(grid, curve, color=colour, linewidth=1.8, label=label)
-            panel.plot(values, np.zeros_like(values), "|", color=colour, markersize=10, alpha=0.7)
+                drew_curve = True
+            panel.plot(
+                values,
+                np.zeros_like(values),
+                "|",
+                color=colour,
+                markersize=10,
+                alpha=0.7,
+                clip_on=False,
+            )
         panel.set_title(planner)
         panel.set_xlabel(xlabel)
         panel.set_xlim(grid[0], grid[-1])
         panel.grid(alpha=0.3)
         if metric == "count":
             panel.xaxis.get_major_locator().set_params(integer=True)
+    for panel in panels:
+        top = panel.get_ylim()[1]
+        panel.set_ylim(0.0, top if drew_curve else 1.0)  # only spikes: no density scale
     panels[0].set_ylabel("density")
     for panel in panels:
         panel.legend(fontsize="x-small", loc="upper right", framealpha=0.8)

@@ -32,6 +32,9 @@ log = logging.getLogger(__name__)
 #: Version of the record layout, written into every line as ``schema``.
 RECORD_SCHEMA = 1
 
+#: Record fields that may be missing (added to the layout later; their defaults apply).
+_OPTIONAL = ("plan_file", "cpu_seconds", "extra")
+
 
 @dataclass(frozen=True)
 class RunRecord:
@@ -73,6 +76,9 @@ class RunRecord:
         Why the planner stopped.
     planning_seconds, verify_seconds, wall_seconds : float
         Time in the planner, in verification, and for the whole run in its worker.
+    cpu_seconds : float or None
+        CPU time of the worker for the whole run; less than ``wall_seconds`` when other work
+        shares the cores (None in records written before it was recorded).
     version : str
         stackplan version that ran it.
     worker : str
@@ -108,6 +114,7 @@ class RunRecord:
     worker: str
     finished_at: str
     plan_file: str | None = None
+    cpu_seconds: float | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -133,7 +140,7 @@ class RunRecord:
         values = {}
         for f in fields(cls):
             if f.name not in data:
-                if f.name in ("plan_file", "extra"):
+                if f.name in _OPTIONAL:
                     continue
                 raise InputFileError(f"{source}: missing key {f.name!r}")
             values[f.name] = data[f.name]
@@ -149,8 +156,9 @@ class RunRecord:
             values["count"] = int(values["count"])
             for key in ("height_m", "planning_seconds", "verify_seconds", "wall_seconds"):
                 values[key] = float(values[key])
-            if values["standing_rate"] is not None:
-                values["standing_rate"] = float(values["standing_rate"])
+            for key in ("standing_rate", "cpu_seconds"):
+                if values.get(key) is not None:
+                    values[key] = float(values[key])
         except (TypeError, ValueError):
             raise InputFileError(f"{source}: count, heights and times must be numbers") from None
         if values["count"] != len(values["placed"]) or not math.isfinite(values["height_m"]):

@@ -291,6 +291,7 @@ def execute_run(task: RunTask) -> RunOutcome:
         from stackplan.verify import verify_plan
 
         started = time.perf_counter()
+        cpu_started = time.process_time()
         object_set = _worker_objects(task.objects_root, task.manifest_sha256)
         plan = run_planner(
             object_set,
@@ -331,6 +332,7 @@ def execute_run(task: RunTask) -> RunOutcome:
             worker=f"{socket.gethostname()}:{os.getpid()}",
             finished_at=datetime.now(UTC).isoformat(timespec="seconds"),
             plan_file=task.plan_file,
+            cpu_seconds=time.process_time() - cpu_started,
         )
         return RunOutcome(
             run_key=task.run_key,
