@@ -245,10 +245,25 @@ def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
     """Objects reconstructed from a bare point cloud (see :mod:`stackplan.geometry.pointcloud`)."""
     rp = params.reconstruction
     rng = np.random.default_rng(rp.ransac_seed)
-    _check_size(scan, float(np.max(np.ptp(scan.vertices, axis=0))), "the scan", params)
+    extent = float(np.max(np.ptp(scan.vertices, axis=0)))
+    if extent / rp.voxel_m > 1e6:
+        raise GeometryError(
+            f"{scan.path}: the scan is {extent:.4g} m across, over a million {rp.voxel_m} m "
+            f"cells; are --units right (got {params.units!r})?"
+        )
     points = pointcloud.voxel_downsample(scan.vertices, rp.voxel_m)
     if len(points) < 20:
-        raise GeometryError(f"{scan.path}: too few distinct points ({len(points)}) to use")
+        raise GeometryError(
+            f"{scan.path}: too few distinct points ({len(points)}) on a {rp.voxel_m} m grid; "
+            f"are --units right (got {params.units!r})?"
+        )
+    spacing = pointcloud.median_spacing(points, rng)
+    if spacing > rp.cluster_distance_m:
+        raise GeometryError(
+            f"{scan.path}: neighbouring points are {spacing:.3g} m apart (median), more than "
+            f"cluster_distance_m {rp.cluster_distance_m} m; are --units right "
+            f"(got {params.units!r}) or is the scan too sparse?"
+        )
     keep = pointcloud.remove_outliers(points, std_ratio=rp.outlier_std_ratio)
     notes = [f"{np.count_nonzero(~keep)} outlier points removed"]
     points = points[keep]

@@ -121,6 +121,11 @@ def _bad_inputs(tmp_path):
     cases["2 km rock"] = (huge, [], "huge.obj: object 0 is 2000 m across")
     in_mm = _obj(tmp_path / "in_mm.obj", _box(200.0))
     cases["absurd units"] = (in_mm, ["--units", "m"], "are --units right")
+    points = np.random.default_rng(0).normal(size=(3000, 3))
+    points = 50.0 * points / np.linalg.norm(points, axis=1, keepdims=True)  # a 10 cm ball in mm
+    cloud_mm = tmp_path / "cloud_mm.obj"
+    cloud_mm.write_text(obj_text(points))
+    cases["points in mm read as m"] = (cloud_mm, [], "cloud_mm.obj: neighbouring points are")
     return cases
 
 
@@ -136,6 +141,7 @@ CASES = [
     "zero volume",
     "2 km rock",
     "absurd units",
+    "points in mm read as m",
 ]
 
 

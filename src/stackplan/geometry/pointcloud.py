@@ -88,6 +88,18 @@ def remove_outliers(points: np.ndarray, *, neighbours: int = 8, std_ratio: float
     return mean <= mean.mean() + std_ratio * mean.std()
 
 
+def median_spacing(points: np.ndarray, rng: np.random.Generator, *, sample: int = 20_000):
+    """Median distance from a point to its nearest neighbour (on a random subset of at most
+    ``sample`` points), metres."""
+    if len(points) < 2:
+        return 0.0
+    subset = points
+    if len(points) > sample:
+        subset = points[rng.choice(len(points), size=sample, replace=False)]
+    distances, _ = cKDTree(points).query(subset, k=2)
+    return float(np.median(distances[:, 1]))
+
+
 def fit_plane_ransac(
     points: np.ndarray,
     rng: np.random.Generator,
