@@ -65,7 +65,12 @@ from stackplan.planning.paper import (
     next_best_pose_search,
     pose_above,
 )
-from stackplan.planning.parallel import ObjectTask, SerialEvaluator, TrialCallback
+from stackplan.planning.parallel import (
+    ObjectTask,
+    ProcessEvaluator,
+    SerialEvaluator,
+    TrialCallback,
+)
 from stackplan.planning.stack import Candidate, Stack, ground_support
 
 #: pybullet calls by what they are for (the profile's categories).
@@ -405,6 +410,7 @@ class Agreement:
     full_cpu_s: float = 0.0
     early_cpu_s: float = 0.0
     cost_rel: list[float] = field(default_factory=list)
+    regret: list[float] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
 
@@ -447,11 +453,19 @@ def compare_early(recording: Recording, early: PaperParams, agreement: Agreement
                         )
                     if x.cost is not None and y.cost is not None and math.isfinite(x.cost.cost):
                         agreement.cost_rel.append(abs(y.cost.cost - x.cost.cost) / x.cost.cost)
-            if choice(full) != choice(quick):
+            mine, theirs = choice(full), choice(quick)
+            if mine != theirs:
                 agreement.choice_differs += 1
+                regret = math.inf
+                if mine is not None and theirs is not None:
+                    chosen = full[mine[0]][mine[1]].cost
+                    other = full[theirs[0]][theirs[1]].cost
+                    if chosen is not None and other is not None:
+                        regret = other.cost / chosen.cost - 1.0
+                agreement.regret.append(regret)
                 agreement.notes.append(
-                    f"layer on {len(tasks[0].levels)} objects: full chose {choice(full)}, "
-                    f"early {choice(quick)}"
+                    f"layer on {len(tasks[0].levels)} objects: full chose (object, sample) "
+                    f"{mine}, early {theirs}, whose full-run cost is {regret:+.1%} off the best"
                 )
 
 
@@ -529,20 +543,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             runs.append(plan_tower(objects, seed, full, way="serial", evaluator=recorder))
         parallel = replace(full, workers=args.workers)
         runs.append(plan_tower(objects, seed, parallel, way="parallel"))
+        with ProcessEvaluator(parallel, workers=args.workers) as warm:
+            warm.warm_up()
+            runs.append(plan_tower(objects, seed, parallel, way="parallel, warm", evaluator=warm))
         early_recordings[seed] = Recording()
         with RecordingEvaluator(early, early_recordings[seed]) as recorder:
             runs.append(plan_tower(objects, seed, early, way="early", evaluator=recorder))
         runs.append(
             plan_tower(objects, seed, replace(early, workers=args.workers), way="parallel+early")
         )
-        for run in runs[-5:]:
+        for run in runs[-6:]:
             print(
                 f"  seed {seed} {run.way:<15} {run.wall_s:6.1f} s wall {run.cpu_s:6.1f} s CPU"
                 f"  load {run.load}",
                 flush=True,
             )
     start_s = worker_start_seconds()
-    ways = ["before", "serial", "parallel", "early", "parallel+early"]
+    for run in runs:
+        if run.way == "parallel, warm":
+            run.cpu_s -= start_s * (args.workers - 1)  # its workers started before the tower
+    ways = ["before", "serial", "parallel", "parallel, warm", "early", "parallel+early"]
     rows = []
     summary: dict[str, Any] = {}
     base = {
@@ -592,15 +612,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         )
 
-    def projection(recorded: dict[int, Recording]) -> float:
+    def projection(recorded: dict[int, Recording], start: float = start_s) -> float:
         """Projected idle-machine parallel wall seconds, summed over the seeds."""
         return sum(
-            projected_parallel_wall([s for _, _, s in recorded[seed].layers], args.workers, start_s)
+            projected_parallel_wall([s for _, _, s in recorded[seed].layers], args.workers, start)
             for seed in args.seeds
         )
 
+    def serial_seconds(recorded: dict[int, Recording]) -> float:
+        return sum(sum(map(sum, (s for _, _, s in recorded[seed].layers))) for seed in args.seeds)
+
     before_cpu = sum(base[seed].cpu_s for seed in args.seeds)
-    projected_ratio = projection(recordings) / before_cpu
+    projected_ratio = projection(recordings) / serial_seconds(recordings)
+    projected_warm = projection(recordings, 0.0) / serial_seconds(recordings)
     projected_both = before_cpu / projection(early_recordings)
     print(f"\n2. one tower per seed (mean over seeds {args.seeds}); load now {load()}")
     print(
@@ -623,10 +647,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"   towers (objects placed, before): {counts}; a spawned worker needs {start_s:.1f} CPU s "
         f"to start; parallel on an idle machine (serial per-object CPU times scheduled on "
-        f"{args.workers} processes): parallel {projected_ratio:.0%} of before, parallel+early "
-        f"{projected_both:.2f}x faster than before"
+        f"{args.workers} processes): parallel {projected_ratio:.0%} of serial "
+        f"({projected_warm:.0%} with warm workers), parallel+early {projected_both:.2f}x faster "
+        f"than before"
     )
-    summary["projected_idle_parallel_vs_before"] = projected_ratio
+    summary["projected_idle_parallel_vs_serial"] = projected_ratio
+    summary["projected_idle_parallel_warm_vs_serial"] = projected_warm
     summary["projected_idle_parallel_early_speedup"] = projected_both
     summary["worker_start_cpu_s"] = start_s
     report["towers"] = summary
@@ -638,10 +664,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"timer's own {overhead_ns:.0f} ns per call taken out of the total)"
     )
     profile_rows, profile_report, floor_report = [], {}, {}
-    for way, params in (("serial", full), ("early", early)):
+    for way, params in (("before", full), ("serial", full), ("early", early)):
         with instrumented() as profile:
             start = time.thread_time()
-            run = plan_tower(objects, args.seeds[0], params, way=way)
+            reference = ReferenceEvaluator(full) if way == "before" else None
+            run = plan_tower(objects, args.seeds[0], params, way=way, evaluator=reference)
+            if reference is not None:
+                reference.close()
             total = time.thread_time() - start - sum(profile.calls.values()) * overhead_ns / 1e9
         by_category: Counter[str] = Counter()
         for name, ns in profile.ns.items():
@@ -652,8 +681,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         profile_rows.append((way, f"{total:.2f}", *(f"{v / total:.0%}" for v in shares.values())))
         step_us = by_category["stepping"] / max(profile.calls["stepSimulation"], 1) * 1e6
         floor_ms = run.steps / run.candidates * step_us / 1e3
-        timed = [r for r in runs if r.seed == args.seeds[0] and r.way in (way, "before")]
-        for r in timed if way == "serial" else timed[1:]:
+        for r in [r for r in runs if r.seed == args.seeds[0] and r.way == way]:
             per_candidate_ms = r.cpu_s / r.candidates * 1e3
             floor_report[r.way] = {
                 "candidates": r.candidates,
@@ -699,10 +727,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     # 5. early stop against the full run
     print(f"\n5. early stop against the full run, same stacks and orientations; load {load()}")
     agreements: dict[str, Agreement] = {}
-    rocks = Agreement()
-    for seed in args.seeds:
-        compare_early(recordings[seed], early, rocks)
-    agreements[f"rocks10 seeds {args.seeds}"] = rocks
+    settings = {
+        "default": early,
+        "looser": replace(early, settle_steps=30, settle_speed_m_s=0.005, settle_spin_rad_s=0.05),
+    }
+    print(
+        "   early stop settings: default (settled = 60 steps at < 2 mm/s and < 0.02 rad/s), "
+        "looser (30 steps at < 5 mm/s and < 0.05 rad/s)"
+    )
+    for setting, params in settings.items():
+        rocks = Agreement()
+        for seed in args.seeds:
+            compare_early(recordings[seed], params, rocks)
+        agreements[f"rocks10 seeds {args.seeds}, {setting}"] = rocks
     if not args.skip_boxes:
         with tempfile.TemporaryDirectory() as tmp:
             boxes = box_set(Path(tmp) / "boxes")
@@ -712,7 +749,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 next_best_pose_search(boxes.objects, rng=rng, params=full, evaluator=recorder)
             box_agreement = Agreement()
             compare_early(recording, early, box_agreement)
-            agreements["5 boxes seed 0"] = box_agreement
+            agreements["5 boxes seed 0, default"] = box_agreement
     rows = []
     for name, a in agreements.items():
         rel = np.array(a.cost_rel) if a.cost_rel else np.zeros(1)
@@ -768,13 +805,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, a in agreements.items()
     }
     before = summary["before"]
+    parallel_share = summary["parallel"]["wall_s"] / summary["serial"]["wall_s"]
+    warm_share = summary["parallel, warm"]["wall_s"] / summary["serial"]["wall_s"]
     print(
-        f"\nsummary (load {load()}): parallel {summary['parallel']['wall_vs_before']:.0%} of the "
-        f"serial wall time measured ({projected_ratio:.0%} projected idle), identical plan: "
-        f"{'yes' if summary['parallel']['identical_to_before'] else 'NO'}; parallel+early "
-        f"{before['wall_s'] / summary['parallel+early']['wall_s']:.2f}x faster than before "
-        f"(wall), {projected_both:.2f}x projected idle; per-candidate cost "
-        f"{floor_report['serial']['ratio']:.2f}x the floor"
+        f"\nsummary (load {load()}): parallel {parallel_share:.0%} of the serial wall time "
+        f"measured ({warm_share:.0%} with warm workers; projected idle {projected_ratio:.0%}, "
+        f"{projected_warm:.0%} warm), identical plans: "
+        f"{'yes' if all(summary[w]['identical_to_before'] for w in ways[:4]) else 'NO'}; "
+        f"parallel+early {before['wall_s'] / summary['parallel+early']['wall_s']:.2f}x faster "
+        f"than before (wall; {projected_both:.2f}x projected idle); per-candidate CPU "
+        f"{floor_report['serial']['ratio']:.2f}x the physics floor "
+        f"({floor_report['before']['ratio']:.2f}x before)"
     )
     report["machine"]["load_end"] = os.getloadavg()
     if args.out:

@@ -177,6 +177,7 @@ def test_parallel_evaluation_gives_the_serial_trials_and_plan(make_set):
     seen = []
     params = dataclasses.replace(FAST, n_samples=3, workers=2)
     with ProcessEvaluator(params, workers=2) as parallel:
+        parallel.warm_up()
         got = parallel.evaluate(tasks, on_trial=lambda i, t: seen.append(i))
         backwards = parallel.evaluate(tasks[::-1])
         plan = next_best_pose_search(

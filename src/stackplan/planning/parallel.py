@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -154,6 +155,11 @@ def _init_worker(params: PaperParams, simulation: SimParams) -> None:
     _WORKER = (World(simulation), params)
 
 
+def _ready() -> int:
+    time.sleep(0.05)  # long enough for the pool to hand the next call to another process
+    return os.getpid()
+
+
 def _work(task: ObjectTask) -> list[Trial]:
     if _WORKER is None:  # pragma: no cover - the initializer always runs first
         raise WorkerError("worker process used before its world was created")
@@ -195,6 +201,19 @@ class ProcessEvaluator:
             initializer=_init_worker,
             initargs=(params, simulation),
         )
+
+    def warm_up(self) -> None:
+        """Start the worker processes now and wait until they answer (each has its world).
+
+        Otherwise they start with the first :meth:`evaluate`, which then runs its first tasks
+        here while they import (about a CPU second each).
+        """
+        futures = [self._pool.submit(_ready) for _ in range(self.workers - 1)]
+        try:
+            for future in futures:
+                future.result()
+        except BrokenProcessPool as exc:
+            raise WorkerError(f"a worker process of the evaluation died ({exc})") from None
 
     def evaluate(
         self, tasks: Sequence[ObjectTask], *, on_trial: TrialCallback | None = None
