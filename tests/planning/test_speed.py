@@ -227,7 +227,12 @@ def test_workers_are_checked():
         PaperParams(settle_steps=0)
     with pytest.raises(ParameterError, match="settle_speed_m_s must be a positive number"):
         PaperParams(settle_speed_m_s=0.0)
-    assert isinstance(make_evaluator(PaperParams()), SerialEvaluator)
+    with make_evaluator(PaperParams()) as evaluator:
+        assert isinstance(evaluator, SerialEvaluator)
+        with pytest.raises(ParameterError, match="evaluator was made with other planner"):
+            next_best_pose_search(
+                [], rng=np.random.default_rng(0), params=FAST, evaluator=evaluator
+            )
 
 
 def test_the_paper_configuration_does_not_stop_early():

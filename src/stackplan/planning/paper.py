@@ -15,7 +15,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -761,10 +761,13 @@ def next_best_pose_search(
     progress : callable, optional
         Called with a :class:`ProgressEvent` after every candidate.
     evaluator : ObjectEvaluator, optional
-        Evaluates the candidates (left open); by default one made for ``params.workers``
+        Evaluates the candidates (left open); it must have been made with ``params`` (its
+        ``workers`` aside). By default one made for ``params.workers``
         (:func:`~stackplan.planning.parallel.make_evaluator`) for this search.
     """
     params = params or PaperParams()
+    if evaluator is not None and replace(evaluator.params, workers=params.workers) != params:
+        raise ParameterError("the evaluator was made with other planner parameters")
     if evaluator is None:
         with make_evaluator(params, simulation=simulation) as own:
             return next_best_pose_search(

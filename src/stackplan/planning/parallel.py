@@ -73,6 +73,7 @@ class ObjectTask:
 class ObjectEvaluator(Protocol):
     """Evaluates object tasks; results are in task order whatever the execution order."""
 
+    params: PaperParams
     workers: int
 
     def evaluate(
