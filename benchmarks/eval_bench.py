@@ -28,7 +28,7 @@ however many processes it runs, so a wall-clock parallel speed-up shows only whe
 free. Table 2 also gives the parallel run's projected wall time on an idle machine: the
 serial run's per-object CPU times scheduled on ``workers`` processes as the evaluator does.
 
-    python benchmarks/eval_bench.py                  # about 4 CPU minutes; seeds 0 1
+    python benchmarks/eval_bench.py                  # about 2 CPU minutes; seeds 0 1
     python benchmarks/eval_bench.py --seeds 0 --workers 2 --out docs/eval_bench.json
     python benchmarks/eval_bench.py --objects DIR    # another objects set
 """
@@ -626,6 +626,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     projected_ratio = projection(recordings) / serial_seconds(recordings)
     projected_warm = projection(recordings, 0.0) / serial_seconds(recordings)
     projected_both = before_cpu / projection(early_recordings)
+    projected_both_warm = before_cpu / projection(early_recordings, 0.0)
     print(f"\n2. one tower per seed (mean over seeds {args.seeds}); load now {load()}")
     print(
         table(
@@ -649,11 +650,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"to start; parallel on an idle machine (serial per-object CPU times scheduled on "
         f"{args.workers} processes): parallel {projected_ratio:.0%} of serial "
         f"({projected_warm:.0%} with warm workers), parallel+early {projected_both:.2f}x faster "
-        f"than before"
+        f"than before ({projected_both_warm:.2f}x warm)"
     )
     summary["projected_idle_parallel_vs_serial"] = projected_ratio
     summary["projected_idle_parallel_warm_vs_serial"] = projected_warm
     summary["projected_idle_parallel_early_speedup"] = projected_both
+    summary["projected_idle_parallel_early_warm_speedup"] = projected_both_warm
     summary["worker_start_cpu_s"] = start_s
     report["towers"] = summary
 
