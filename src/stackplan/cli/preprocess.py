@@ -88,9 +88,14 @@ def run(args: argparse.Namespace) -> int:
             f"{obj.metadata.get('mass_properties_method', '?')}"
         )
     for fragment in result.dropped:
+        if fragment.reason == "ground":
+            print(f"  dropped: ground ({fragment.points} points, {fragment.size_m:.2f} m)")
+    small = [f for f in result.dropped if f.reason != "ground"]
+    if small:
+        largest = max(f.size_m for f in small)
         print(
-            f"  dropped: {fragment.reason} ({fragment.points} points, "
-            f"{100 * fragment.size_m:.1f} cm)"
+            f"  dropped: {len(small)} pieces below the size threshold "
+            f"(largest {100 * largest:.1f} cm; listed in objects.json)"
         )
     if result.reused:
         print(f"  {len(result.reused)} objects reused from the cache (unchanged input)")
