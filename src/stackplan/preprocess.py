@@ -3,13 +3,14 @@
 Stages, each a function of data in and data out:
 
 1. :func:`stackplan.geometry.scanio.read_scan` reads the scan (mesh or bare points) in metres;
-2. :func:`split_scene` turns it into object meshes: a point cloud is down-sampled, cleaned of
-   outliers, its ground plane removed (RANSAC), clustered and each cluster reconstructed into a
-   closed surface; a mesh scene is split into connected components and its ground slab or plane
-   dropped; pieces smaller than ``min_size_m`` are dropped and reported;
-3. :func:`process_object` repairs one mesh, computes its mass properties, moves it into its
-   object frame and decomposes it into coarse and fine convex parts (cached by a hash of the
-   mesh and the parameters, so an unchanged object is not decomposed again);
+2. :func:`split_scene` turns it into objects: a mesh scene is split into connected components
+   and its ground slab or plane dropped; a point cloud is down-sampled, cleaned of outliers,
+   its ground plane removed (RANSAC) and clustered; pieces smaller than ``min_size_m`` are
+   dropped and reported;
+3. :func:`process_object` reconstructs a cluster's closed surface, repairs a mesh, computes
+   its mass properties, moves it into its object frame and decomposes it into coarse and fine
+   convex parts (cached by a hash of the object's input and the parameters, so an unchanged
+   object is not processed again);
 4. :func:`preprocess_scan` runs 3 on all cores, writes every object folder and the manifest into
    a temporary folder and moves it into place only when all is done.
 
@@ -157,13 +158,34 @@ PreprocessProgress = Callable[[PreprocessEvent], None]
 
 
 @dataclass(frozen=True)
+class ObjectPoints:
+    """One object of a point cloud before its surface is reconstructed (done per object, in
+    the workers).
+
+    Attributes
+    ----------
+    points : (n, 3) float
+        The object's cluster, scan frame, metres.
+    ground : Plane or None
+        The removed ground plane, which closes the object's underside.
+    """
+
+    points: np.ndarray
+    ground: pointcloud.Plane | None
+
+
+ObjectInput = trimesh.Trimesh | ObjectPoints
+
+
+@dataclass(frozen=True)
 class SceneObjects:
     """What :func:`split_scene` found.
 
     Attributes
     ----------
-    meshes : list of trimesh.Trimesh
-        One mesh per object, scan frame, metres (a mesh piece may still be open).
+    meshes : list of trimesh.Trimesh or ObjectPoints
+        One item per object, scan frame, metres: a mesh piece (perhaps still open) or the
+        points of a cluster of a point cloud.
     dropped : list of Fragment
         Pieces that did not become objects (ground, small fragments).
     kind : str
@@ -173,7 +195,7 @@ class SceneObjects:
     notes : list of str
     """
 
-    meshes: list[trimesh.Trimesh]
+    meshes: list[ObjectInput]
     dropped: list[Fragment]
     kind: str
     ground: dict | None
@@ -291,14 +313,7 @@ def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
             dropped.append(_fragment(label, "below size threshold", cluster))
             continue
         _check_size(scan, size, f"object {len(meshes)}", params)
-        surface = pointcloud.reconstruct_surface(
-            cluster,
-            resolution=rp.surface_resolution,
-            ground=plane,
-            ground_band_m=0.6 * rp.ground_threshold_m,
-            faces_target=rp.surface_faces,
-        )
-        meshes.append(surface)
+        meshes.append(ObjectPoints(cluster, plane))
     return SceneObjects(meshes, dropped, "point-cloud", ground, notes)
 
 
@@ -342,24 +357,53 @@ class ObjectResult:
     seconds: float
 
 
-def object_hash(mesh: trimesh.Trimesh, params: PreprocessParams) -> str:
-    """SHA-256 of an object's input mesh (vertices and faces) and the parameters that shape its
-    definition."""
+def object_hash(item: ObjectInput, params: PreprocessParams) -> str:
+    """SHA-256 of an object's input (mesh vertices and faces, or cluster points and ground
+    plane) and of the parameters that shape its definition."""
     digest = hashlib.sha256()
-    digest.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
-    digest.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
-    digest.update(json.dumps(params.object_key(), sort_keys=True).encode())
+    key = params.object_key()
+    if isinstance(item, ObjectPoints):
+        digest.update(b"points")
+        digest.update(np.ascontiguousarray(item.points, dtype="<f8").tobytes())
+        if item.ground is not None:
+            digest.update(json.dumps(item.ground.to_dict(), sort_keys=True).encode())
+        key["reconstruction"] = asdict(params.reconstruction)
+    else:
+        digest.update(np.ascontiguousarray(item.vertices, dtype="<f8").tobytes())
+        digest.update(np.ascontiguousarray(item.faces, dtype="<i8").tobytes())
+    digest.update(json.dumps(key, sort_keys=True).encode())
     return digest.hexdigest()
 
 
 def process_object(
-    mesh: trimesh.Trimesh, params: PreprocessParams, *, name: str = "object"
+    item: ObjectInput, params: PreprocessParams, *, name: str = "object"
 ) -> ObjectResult:
-    """Repair, mass properties, object frame and both convex decompositions of one mesh."""
+    """Surface (for a point cluster), repair, mass properties, object frame and both convex
+    decompositions of one object."""
     import time
 
     start = time.perf_counter()
+    surface_notes: list[str] = []
+    if isinstance(item, ObjectPoints):
+        rp = params.reconstruction
+        try:
+            mesh = pointcloud.reconstruct_surface(
+                item.points,
+                resolution=rp.surface_resolution,
+                ground=item.ground,
+                ground_band_m=0.6 * rp.ground_threshold_m,
+                faces_target=rp.surface_faces,
+            )
+        except GeometryError as exc:
+            raise GeometryError(f"{name}: {exc}") from None
+        surface_notes.append(
+            f"surface reconstructed from {len(item.points)} points"
+            + (" and closed on the ground plane" if item.ground is not None else "")
+        )
+    else:
+        mesh = item
     closed, method, notes = close_mesh(mesh, name=name, resolution=params.close_resolution)
+    notes = surface_notes + notes
     moved, props = principal_frame(closed, params.density_kg_m3, name=name)
     props = MassProperties(**{**asdict(props), "method": method})
     coarse = decompose(moved, params.decomposition, level="coarse", name=name)
@@ -424,9 +468,8 @@ def _load_cached(path: Path) -> ObjectResult | None:
 
 def _compute_packed(job: tuple) -> tuple[str, bytes]:
     """Worker: process one object; returns its id and its packed result (see :func:`_pack`)."""
-    object_id, vertices, faces, params = job
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
-    return object_id, _pack(process_object(mesh, params, name=object_id))
+    object_id, item, params = job
+    return object_id, _pack(process_object(item, params, name=object_id))
 
 
 def default_cache_dir() -> Path:
@@ -539,10 +582,7 @@ def preprocess_scan(
         )
     ids = [f"obj_{index:03d}" for index in range(len(found.meshes))]
     hashes = [object_hash(mesh, params) for mesh in found.meshes]
-    jobs = [
-        (object_id, np.asarray(mesh.vertices), np.asarray(mesh.faces), params)
-        for object_id, mesh in zip(ids, found.meshes, strict=True)
-    ]
+    jobs = [(object_id, item, params) for object_id, item in zip(ids, found.meshes, strict=True)]
     total = len(jobs)
     if not workers:
         workers = os.cpu_count() or 1
@@ -661,6 +701,7 @@ def demo_objects(
 
 __all__: Sequence[str] = (
     "DEMO_SCENE",
+    "ObjectPoints",
     "ObjectResult",
     "PreprocessEvent",
     "PreprocessParams",
