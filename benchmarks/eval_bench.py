@@ -290,8 +290,13 @@ def plan_tower(
     *,
     way: str,
     evaluator: Any = None,
+    close: Callable[[], None] | None = None,
 ) -> Run:
-    """The tower ``stackplan plan OBJECTS --seed S`` plans (all objects, manifest order)."""
+    """The tower ``stackplan plan OBJECTS --seed S`` plans (all objects, manifest order).
+
+    ``close`` (an evaluator's, called after the clock stops) makes its worker processes exit,
+    so that their CPU time is counted.
+    """
     _, plan_rng = np.random.default_rng(seed).spawn(2)
     before, load_before = cpu_seconds(), load()
     start = time.perf_counter()
@@ -299,6 +304,8 @@ def plan_tower(
         objects.objects, rng=plan_rng, params=params, evaluator=evaluator
     )
     wall = time.perf_counter() - start
+    if close is not None:
+        close()
     after = cpu_seconds()
     cpu = (after[0] - before[0]) + (after[1] - before[1])
     return Run(way, seed, wall, cpu, result, f"{load_before} -> {load()}")
@@ -543,9 +550,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             runs.append(plan_tower(objects, seed, full, way="serial", evaluator=recorder))
         parallel = replace(full, workers=args.workers)
         runs.append(plan_tower(objects, seed, parallel, way="parallel"))
-        with ProcessEvaluator(parallel, workers=args.workers) as warm:
-            warm.warm_up()
-            runs.append(plan_tower(objects, seed, parallel, way="parallel, warm", evaluator=warm))
+        warm = ProcessEvaluator(parallel, workers=args.workers)
+        warm.warm_up()
+        runs.append(
+            plan_tower(
+                objects, seed, parallel, way="parallel, warm", evaluator=warm, close=warm.close
+            )
+        )
         early_recordings[seed] = Recording()
         with RecordingEvaluator(early, early_recordings[seed]) as recorder:
             runs.append(plan_tower(objects, seed, early, way="early", evaluator=recorder))
@@ -561,7 +572,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     start_s = worker_start_seconds()
     for run in runs:
         if run.way == "parallel, warm":
-            run.cpu_s -= start_s * (args.workers - 1)  # its workers started before the tower
+            run.cpu_s -= start_s * (args.workers - 1)  # its workers' start, before the tower
     ways = ["before", "serial", "parallel", "parallel, warm", "early", "parallel+early"]
     rows = []
     summary: dict[str, Any] = {}
@@ -683,20 +694,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         profile_rows.append((way, f"{total:.2f}", *(f"{v / total:.0%}" for v in shares.values())))
         step_us = by_category["stepping"] / max(profile.calls["stepSimulation"], 1) * 1e6
         floor_ms = run.steps / run.candidates * step_us / 1e3
-        for r in [r for r in runs if r.seed == args.seeds[0] and r.way == way]:
-            per_candidate_ms = r.cpu_s / r.candidates * 1e3
-            floor_report[r.way] = {
-                "candidates": r.candidates,
-                "steps_per_candidate": r.steps / r.candidates,
-                "step_us": step_us,
-                "per_candidate_ms": per_candidate_ms,
-                "floor_ms": floor_ms,
-                "ratio": per_candidate_ms / floor_ms,
-            }
+        per_candidate_ms = total / run.candidates * 1e3
+        timed = [r for r in runs if r.seed == args.seeds[0] and r.way == way]
+        floor_report[way] = {
+            "candidates": run.candidates,
+            "steps_per_candidate": run.steps / run.candidates,
+            "step_us": step_us,
+            "per_candidate_ms": per_candidate_ms,
+            "floor_ms": floor_ms,
+            "ratio": per_candidate_ms / floor_ms,
+            "uninstrumented_ms": timed[0].cpu_s / timed[0].candidates * 1e3 if timed else None,
+        }
     print(table(["run", "CPU s", *ORDER, "Python"], profile_rows))
     print(
-        "\n4. per-candidate CPU cost (uninstrumented runs) against the physics floor: the steps "
-        "it simulates x one step's cost (measured inside the instrumented run)"
+        "\n4. per-candidate CPU cost against the physics floor, the steps it simulates x one "
+        "step's cost (both from the instrumented run; the uninstrumented run's cost beside)"
     )
     print(
         table(
@@ -708,6 +720,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "floor ms/cand",
                 "actual ms/cand",
                 "ratio",
+                "uninstrumented ms/cand",
             ],
             [
                 (
@@ -718,6 +731,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f"{f['floor_ms']:.1f}",
                     f"{f['per_candidate_ms']:.1f}",
                     f"{f['ratio']:.2f}x",
+                    f"{f['uninstrumented_ms']:.1f}",
                 )
                 for w, f in floor_report.items()
             ],
