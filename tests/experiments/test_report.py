@@ -96,3 +96,17 @@ def test_the_report_command_prints_the_table_and_writes_the_plots(results_file, 
     assert (out / "counts.png").is_file() and not (out / "counts.svg").exists()
     assert main(["report", str(tmp_path / "missing.jsonl")]) == 2
     assert "results file not found" in capsys.readouterr().err
+
+
+def test_parameters_shared_by_every_run_are_named_once(make_record):
+    from dataclasses import replace
+
+    from stackplan.experiments.report import shared_parameters
+
+    records = [
+        replace(make_record(cell={"n_objects": n}, repeat=n), parameters={"n_samples": 10, "x": n})
+        for n in (5, 10)
+    ]
+    assert shared_parameters(records) == {"n_samples": 10}
+    table = format_table(summarise(records), parameters=shared_parameters(records))
+    assert table.startswith("All runs: n_samples = 10\n")

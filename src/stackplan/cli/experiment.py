@@ -18,7 +18,7 @@ from stackplan.experiments.config import (
     with_overrides,
 )
 from stackplan.experiments.executors import EXECUTORS, available_cores, make_executor
-from stackplan.experiments.report import format_table, summarise
+from stackplan.experiments.report import format_table, shared_parameters, summarise
 from stackplan.experiments.results import read_results
 from stackplan.experiments.runner import (
     SweepProgress,
@@ -197,7 +197,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if summary.records:
         print()
-        print(format_table(summarise(summary.records)), end="")
+        records = summary.records
+        print(format_table(summarise(records), parameters=shared_parameters(records)), end="")
     if summary.failures:
         first = summary.failures[0]
         print(

@@ -173,9 +173,29 @@ def summarise(records: Sequence[RunRecord]) -> list[CellSummary]:
     return summaries
 
 
-def format_table(summaries: Sequence[CellSummary]) -> str:
-    """The summaries as a Markdown table (the constant cell keys in a line above it)."""
+def shared_parameters(records: Sequence[RunRecord]) -> dict[str, Any]:
+    """Planner parameters given with the same value to every run (and not a cell key)."""
+    if not records:
+        return {}
+    cell_keys = {k for r in records for k in r.cell}
+    first = records[0].parameters
+    return {
+        k: v
+        for k, v in sorted(first.items())
+        if k not in cell_keys and all(r.parameters.get(k, _MISSING) == v for r in records)
+    }
+
+
+_MISSING = object()
+
+
+def format_table(
+    summaries: Sequence[CellSummary], *, parameters: Mapping[str, Any] | None = None
+) -> str:
+    """The summaries as a Markdown table; the cell keys and ``parameters`` that are the same
+    for every run go in a line above it."""
     axes, constant = varying_axes([s.cell for s in summaries])
+    constant = {**constant, **(parameters or {})}
     noisy = any(s.standing_rate_mean is not None for s in summaries)
     header = ["planner", *axes, "runs", "count mean", "median", "min", "max", "height mean (m)"]
     header += ["stands", *(["standing rate (noise)"] if noisy else []), "planning mean (s)"]
@@ -288,7 +308,7 @@ def plot_density(records: Sequence[RunRecord], *, metric: str = "count", title: 
         panel.set_xlim(grid[0], grid[-1])
         panel.grid(alpha=0.3)
         if metric == "count":
-            panel.xaxis.get_major_locator().set_params(integer=True)
+            _integer_ticks(panel.xaxis)
     for panel in panels:
         top = panel.get_ylim()[1]
         panel.set_ylim(0.0, top if drew_curve else 1.0)  # only spikes: no density scale
@@ -346,7 +366,7 @@ def plot_counts(records: Sequence[RunRecord], *, title: str | None = None):
     ax.set_xticks(range(len(cells)), [cell_label(c, axes_names) for c in cells])
     ax.set_xlim(-0.6, len(cells) - 0.4)
     ax.set_ylabel("tower count (objects stacked)")
-    ax.yaxis.get_major_locator().set_params(integer=True)
+    _integer_ticks(ax.yaxis)
     ax.grid(axis="y", alpha=0.3)
     if len(planners) > 1:
         from matplotlib.lines import Line2D
@@ -393,17 +413,26 @@ def plot_time_vs_count(records: Sequence[RunRecord], *, title: str | None = None
         ax.set_yscale("log")
     ax.set_xlabel("tower count (objects stacked)")
     ax.set_ylabel("planning time (s)")
-    ax.xaxis.get_major_locator().set_params(integer=True)
+    counts = [r.count for r in records]
+    ax.set_xlim(min(counts) - 0.5, max(counts) + 0.5)
+    _integer_ticks(ax.xaxis)
     ax.grid(alpha=0.3)
     fig.legend(fontsize="x-small", loc="outside right center")
     fig.suptitle(_title(title, records, constant, "planning time against tower count"))
     return fig
 
 
+def _integer_ticks(axis) -> None:
+    """Ticks on whole numbers only (tower counts), at most about ten of them."""
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(nbins=10, integer=True, min_n_ticks=1))
+
+
 def _title(title: str | None, records: Sequence[RunRecord], constant: Mapping, what: str) -> str:
     sweeps = ", ".join(dict.fromkeys(r.sweep for r in records))
     head = title or sweeps
-    fixed = ", ".join(f"{k}={v}" for k, v in constant.items())
+    fixed = ", ".join(f"{k}={v}" for k, v in {**constant, **shared_parameters(records)}.items())
     return f"{head}: {what}" + (f" ({fixed})" if fixed else "")
 
 
@@ -442,7 +471,7 @@ def write_report(
 
     out = Path(out_dir)
     summaries = summarise(records)
-    table = format_table(summaries)
+    table = format_table(summaries, parameters=shared_parameters(records))
     files = [atomic_write_text(out / "table.md", table)]
     files.append(
         atomic_write_json(

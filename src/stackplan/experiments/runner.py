@@ -468,6 +468,14 @@ def run_sweep(
         if pending:
             with executor:
                 slots = executor.slots
+                inner = {t.parameters.get("workers", 1) for t in pending}
+                if slots > 1 and inner != {1}:
+                    log.warning(
+                        "planner parameter workers=%s inside %d sweep workers: each run starts "
+                        "its own processes, more than the cores; prefer workers = 1 in sweeps",
+                        ",".join(map(str, sorted(inner, key=str))),
+                        slots,
+                    )
                 for task, outcome in executor.map_unordered(
                     execute_run, pending, on_submit=on_submit
                 ):
