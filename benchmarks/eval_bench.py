@@ -703,8 +703,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             "per_candidate_ms": per_candidate_ms,
             "floor_ms": floor_ms,
             "ratio": per_candidate_ms / floor_ms,
-            "uninstrumented_ms": timed[0].cpu_s / timed[0].candidates * 1e3 if timed else None,
+            "uninstrumented_ms": timed[0].cpu_s / timed[0].candidates * 1e3,
         }
+        floor_report[way]["uninstrumented_ratio"] = (
+            floor_report[way]["uninstrumented_ms"] / floor_ms
+        )
     print(table(["run", "CPU s", *ORDER, "Python"], profile_rows))
     print(
         "\n4. per-candidate CPU cost against the physics floor, the steps it simulates x one "
@@ -721,6 +724,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "actual ms/cand",
                 "ratio",
                 "uninstrumented ms/cand",
+                "its ratio",
             ],
             [
                 (
@@ -732,6 +736,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f"{f['per_candidate_ms']:.1f}",
                     f"{f['ratio']:.2f}x",
                     f"{f['uninstrumented_ms']:.1f}",
+                    f"{f['uninstrumented_ratio']:.2f}x",
                 )
                 for w, f in floor_report.items()
             ],
@@ -830,8 +835,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{'yes' if all(summary[w]['identical_to_before'] for w in ways[:4]) else 'NO'}; "
         f"parallel+early {before['wall_s'] / summary['parallel+early']['wall_s']:.2f}x faster "
         f"than before (wall; {projected_both:.2f}x projected idle); per-candidate CPU "
-        f"{floor_report['serial']['ratio']:.2f}x the physics floor "
-        f"({floor_report['before']['ratio']:.2f}x before)"
+        f"{floor_report['serial']['uninstrumented_ratio']:.2f}x the physics floor "
+        f"({floor_report['serial']['ratio']:.2f}x inside the instrumented run; before "
+        f"{floor_report['before']['uninstrumented_ratio']:.2f}x and "
+        f"{floor_report['before']['ratio']:.2f}x)"
     )
     report["machine"]["load_end"] = os.getloadavg()
     if args.out:
