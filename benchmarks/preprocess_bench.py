@@ -188,7 +188,7 @@ def make_case(case: str, folder: Path) -> None:
     elif case == "points2m":
         spec, suffix = SceneParams(count=10, ground=True, points=2_000_000), ".ply"
     elif case == "faces1m":
-        spec, suffix = SceneParams(count=12, ground=True), ".obj"
+        spec, suffix = SceneParams(count=13, ground=True), ".obj"
     else:
         raise SystemExit(f"unknown case {case!r}")
     rock_params = RockParams(subdivisions=6) if case == "faces1m" else RockParams()

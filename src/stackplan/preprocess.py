@@ -29,7 +29,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from importlib import resources
-from multiprocessing import get_context
+from multiprocessing import current_process, get_context
 from pathlib import Path
 from typing import Any, Literal
 
@@ -601,6 +601,8 @@ def preprocess_scan(
         results[object_id] = _unpack(packed)
         report("objects", len(results), total, object_id)
 
+    if current_process().daemon:
+        workers = 1  # a daemonic worker (e.g. of a multiprocessing.Pool) may not have children
     if workers <= 1 or len(todo) <= 1:
         for job in todo:
             finish(*_compute_packed(job))
