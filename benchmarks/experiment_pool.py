@@ -2,8 +2,9 @@
 
 Runs one small sweep of the paper's greedy planner once per worker count (each into its own
 temporary results file, nothing resumed), then prints the wall time, the throughput, the speed-up
-over the first worker count, and whether the results are identical to the first run's (they must
-be: every run's subset and seeds derive from the base seed, not from the worker that runs it).
+over the latest measurement with the first worker count (so ``1,2,1,2`` gives two pairs), and
+whether the results are identical to the first run's (they must be: every run's subset and seeds
+derive from the base seed, not from the worker that runs it).
 
     python benchmarks/experiment_pool.py --objects out/rocks30 --workers 1,2
 
@@ -78,15 +79,17 @@ def main() -> None:
             usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # workers are joined by now
             cores_used = (usage.ru_utime + usage.ru_stime - cpu_before) / wall
             result = comparable(summary.records)
-            reference = reference if reference is not None else (wall, result)
+            reference = reference if reference is not None else result
+            if workers == counts[0]:
+                baseline = wall  # speed-ups are against the latest run with the first count
             rows.append(
                 (
                     workers,
                     summary.ran,
                     wall,
                     60 * summary.ran / wall,
-                    reference[0] / wall,
-                    result == reference[1],
+                    baseline / wall,
+                    result == reference,
                     sum(r.planning_seconds for r in summary.records),
                     cores_used,
                     load_before,
