@@ -78,6 +78,7 @@ def test_the_pool_sweep_records_every_run_once(pool_sweep, tiny_set):
         assert 1 <= record.count <= len(record.objects)
         assert record.height_m > 0 and record.planning_seconds > 0 and record.cpu_seconds > 0
         assert record.parameters == FAST
+        assert (record.extra["verify_failures"] == []) == record.stands
         plan = load_plan(summary.results_path.parent / record.plan_file)
         assert plan.seed == record.seed and plan.object_ids == record.placed
     # the same repeat of two cells draws from the same base seed but not the same seeds

@@ -87,6 +87,9 @@ class RunRecord:
         ISO 8601 UTC time the run finished.
     plan_file : str or None
         The run's plan file, relative to the results file's folder.
+    extra : dict
+        ``verify_failures``: for a tower that does not stand, each failing object and how it
+        failed (``[{"object": id, "failure": "fell" | "tipped" | ...}]``).
     """
 
     run_key: str

@@ -333,6 +333,11 @@ def execute_run(task: RunTask) -> RunOutcome:
             finished_at=datetime.now(UTC).isoformat(timespec="seconds"),
             plan_file=task.plan_file,
             cpu_seconds=time.process_time() - cpu_started,
+            extra={
+                "verify_failures": [
+                    {"object": m.object_id, "failure": m.failure} for m in report.failures
+                ]
+            },
         )
         return RunOutcome(
             run_key=task.run_key,
