@@ -424,7 +424,7 @@ def run_sweep(
     save_plans : bool
         Write each run's plan file (``<results stem>.plans/planner/cell/rNNN.json``).
     overwrite : bool
-        Delete the results file first instead of resuming it.
+        Empty the results file (and drop its plans) instead of resuming it.
     keep_going : bool
         Carry on after a failed run (it is reported and runs again next time); by default the
         sweep stops at the first failure, keeping every finished run.
