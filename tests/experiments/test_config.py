@@ -174,3 +174,16 @@ def test_the_experiment_command_reports_a_bad_config_in_one_line(tmp_path, capsy
     assert err == f"stackplan: error: {path}: sweep.repeats: must be >= 1, got -1"
     assert main(["experiment", "--grid", "n_samples"]) == 2
     assert "give a config file or --objects" in capsys.readouterr().err
+
+
+def test_the_ray_executor_without_ray_says_how_to_install_it(monkeypatch):
+    import sys
+
+    from stackplan.errors import ParameterError
+    from stackplan.experiments.executors import make_executor
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if the extra were not installed
+    with pytest.raises(ParameterError, match=r"needs Ray: pip install 'stackplan\[ray\]'"):
+        make_executor("ray")
+    with pytest.raises(ParameterError, match="unknown executor 'dask'"):
+        make_executor("dask")
