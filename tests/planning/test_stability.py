@@ -89,7 +89,7 @@ def test_margin_term_measured_on_a_box_stack(boxes):
         coms = np.array([p.position[:2] for p in shifted_state.poses])
         shifted = substack_margins(masses, coms, shifted_state.interfaces)[-1]
         # 5 cm off-centre on a 24 cm box: its right edge is 3 cm from the support's edge
-        assert shifted == pytest.approx(0.07, abs=0.002)
+        assert shifted == pytest.approx(0.07, abs=0.0025)  # 2 mm contact grid
         margins = substack_margins(masses, coms, shifted_state.interfaces)
         assert margins[0] < 0.12 - 0.01  # the pair's centre of mass moved toward the edge
     worse = stability_cost(_replace(margin_m=0.002), StabilityWeights())

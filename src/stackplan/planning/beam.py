@@ -45,8 +45,15 @@ from stackplan.planning.base import (
     ProgressEvent,
     Status,
 )
-from stackplan.planning.candidates import Candidate, CandidateParams, propose
-from stackplan.planning.polygons import polygon_area
+from stackplan.planning.candidates import (
+    Candidate,
+    CandidateParams,
+    future_load,
+    load_position,
+    propose,
+)
+from stackplan.planning.landing import substack_tip_margins
+from stackplan.planning.polygons import chebyshev_centre, polygon_area
 from stackplan.planning.refine import RefineParams, cross_entropy
 from stackplan.planning.registry import register_planner
 from stackplan.planning.release import (
@@ -301,11 +308,42 @@ class StableSearch:
         masses = self.sim.masses(state.object_ids)
         coms = np.array([p.position[:2] for p in state.poses])
         margins = substack_margins(masses, coms, state.interfaces)
+        tip = self.params.candidates.tip_deg
+        if tip > 0:
+            # the polygon of contact points cannot see rolling: bound it by the tip test of
+            # every sub-stack at rest (see stackplan.planning.landing.tip_margin)
+            cp = self.params.candidates
+            centre, _ = chebyshev_centre(state.top.polygon_xy)
+            load_kg = future_load(self.remaining(node), candidate.object_id, cp)
+            rotated = [
+                p.rotation.apply(self.sim.surface_points(i))
+                for i, p in zip(state.object_ids, state.poses, strict=True)
+            ]
+            xyz = np.array([p.position for p in state.poses])
+            supports = [state.support(i) for i in range(state.count)]
+            alone = substack_tip_margins(
+                rotated, xyz, masses, supports, tip_rad=np.radians(tip), band_m=cp.band_m
+            )
+            loaded = substack_tip_margins(
+                rotated,
+                xyz,
+                masses,
+                supports,
+                tip_rad=np.radians(tip),
+                band_m=cp.band_m,
+                load_kg=load_kg,
+                load_xyz=load_position(centre, state.top.height_m, cp),
+            )
+            margins = np.minimum(margins, alone)
+            margins[:-1] = np.minimum(margins[:-1], loaded[:-1])
+            loaded_own = float(loaded[-1])
+        else:
+            loaded_own = np.inf
         obj = self.objects[candidate.object_id]
         others = [o.volume_m3 for o in self.remaining(node) if o.id != obj.id]
         return StabilityTerms(
             margin_m=float(margins[-1]),
-            substack_margin_m=float(margins[:-1].min(initial=np.inf)),
+            substack_margin_m=float(min(margins[:-1].min(initial=np.inf), loaded_own)),
             tilt_rad=contact_tilt(release.normals, release.forces),
             friction=obj.friction,
             shift_m=release.shift_m,
@@ -400,6 +438,8 @@ class StableSearch:
             remaining,
             self.resting,
             tower_masses_kg=self.sim.masses(node.state.object_ids),
+            heightmap=self.sim.heightmap(node.state),
+            points={i: self.sim.surface_points(i) for i in self.objects},
             params=candidate_params,
             weights=p.weights,
             rng=self.rng,
@@ -663,10 +703,30 @@ def _factory(name: str, defaults: Mapping[str, Any]):
     return make
 
 
-#: The registered variants: the full planner and the rungs of its ablation.
+#: The registered variants (name -> parameters over the defaults).
 VARIANTS: dict[str, dict[str, Any]] = {
     "stable": {},
 }
+
+#: The rungs of the ablation (``benchmarks/planners_bench.py --ablation``), each adding one idea
+#: to the one before; every rung runs the ``stable`` planner with these parameters.
+ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
+    # resting-pose candidates, the stability cost, the whole tower dynamic in every release;
+    # margins predicted by treating base and top as planes
+    ("1-resting+cost", {"predictor": "flat", "tip_deg": 0.0, "noise.trials": 0}),
+    # + lowering the candidate onto a height map of the tower to predict its support
+    ("2-landing", {"predictor": "landing", "tip_deg": 0.0, "noise.trials": 0}),
+    # + the tip test of the candidate and of every sub-stack (rolling on curved contacts)
+    ("3-tip", {"tip_deg": 4.0, "load_share": 0.0, "noise.trials": 0}),
+    # + a virtual load on the new top in the sub-stack tip tests (a base for what comes)
+    ("4-load", {"tip_deg": 4.0, "load_share": 1.0, "noise.trials": 0}),
+    # + robustness in the loop: the best placements must also stand under placement noise
+    ("5-noise", {"noise.trials": 3}),
+    # + cross-entropy refinement of the two best placements per layer
+    ("6-refine", {"noise.trials": 3, "refine.refined": 2}),
+    # + beam search (2 towers, 2 children each)
+    ("7-beam", {"noise.trials": 3, "beam_width": 2, "branch": 2}),
+)
 
 for _name, _defaults in VARIANTS.items():
     register_planner(_name, _factory(_name, _defaults))

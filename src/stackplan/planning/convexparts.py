@@ -169,12 +169,23 @@ def collision_parts(obj: ObjectDef, definition: str) -> ConvexParts:
     return convex_parts(meshes)
 
 
+def _gaps(upper: ConvexParts, lower: ConvexParts | None, xy: np.ndarray) -> np.ndarray:
+    """(p,) vertical gap between ``upper``'s underside and ``lower``'s top (or the ground) at
+    ``xy`` (p, 2); ``nan`` where a vertical line misses either body."""
+    bottom, _ = upper.vertical_extent(xy)
+    floor = np.zeros(len(xy)) if lower is None else lower.vertical_extent(xy)[1]
+    gap = bottom - floor
+    gap[~np.isfinite(gap)] = np.nan
+    return gap
+
+
 def contact_region(
     upper: ConvexParts,
     lower: ConvexParts | None,
     *,
     band_m: float,
-    spacing_m: float = 0.003,
+    spacing_m: float = 0.002,
+    coarse_m: float = 0.006,
 ) -> np.ndarray:
     """(k, 2) grid points where ``upper`` rests on ``lower`` (None: the ground plane z = 0).
 
@@ -182,7 +193,8 @@ def contact_region(
     underside of ``upper`` and the top of ``lower`` is measured; the points whose gap is within
     ``band_m`` of the smallest are the contact region. Exact up to the grid spacing, including
     contact regions whose corners are edge crossings (a box overhanging another), which no
-    corner of either body marks.
+    corner of either body marks. The grid is ``coarse_m`` first, then ``spacing_m`` in the
+    coarse cells near contact.
     """
     low, high = upper.bounds[0, :2], upper.bounds[1, :2]
     if lower is not None:
@@ -190,17 +202,24 @@ def contact_region(
         high = np.minimum(high, lower.bounds[1, :2])
     if np.any(high < low):
         return np.zeros((0, 2))
-    counts = np.maximum(2, np.ceil((high - low) / spacing_m).astype(int) + 1)
-    gx, gy = np.meshgrid(*(np.linspace(low[i], high[i], counts[i]) for i in range(2)))
-    xy = np.column_stack([gx.ravel(), gy.ravel()])
-    bottom, _ = upper.vertical_extent(xy)
-    if lower is None:
-        floor = np.zeros(len(xy))
-    else:
-        _, floor = lower.vertical_extent(xy)
-    gap = bottom - floor
-    valid = np.isfinite(gap)
-    if not np.any(valid):
+    counts = np.maximum(2, np.ceil((high - low) / coarse_m).astype(int) + 1)
+    axes = [np.linspace(low[i], high[i], counts[i]) for i in range(2)]
+    cell = np.array([axes[i][1] - axes[i][0] for i in range(2)])
+    gx, gy = np.meshgrid(*axes)
+    coarse = np.column_stack([gx.ravel(), gy.ravel()])
+    gap = _gaps(upper, lower, coarse)
+    if np.all(np.isnan(gap)):
         return np.zeros((0, 2))
-    closest = float(gap[valid].min())
-    return xy[valid & (gap <= closest + band_m)]
+    # refine around every coarse point that may be near contact (a slope of up to 1 in 2
+    # hides up to half a cell of gap between grid points)
+    near = coarse[np.nan_to_num(gap, nan=np.inf) <= np.nanmin(gap) + band_m + cell.max()]
+    steps = [np.arange(-c / 2, c / 2 + 1e-12, spacing_m) for c in cell]
+    ox, oy = np.meshgrid(*steps)
+    offsets = np.column_stack([ox.ravel(), oy.ravel()])
+    fine = (near[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+    fine = np.unique(np.round(fine / (spacing_m / 4)), axis=0) * (spacing_m / 4)
+    points = np.vstack([coarse, fine])
+    gaps = np.concatenate([gap, _gaps(upper, lower, fine)])
+    valid = ~np.isnan(gaps)
+    closest = float(gaps[valid].min())
+    return points[valid & (gaps <= closest + band_m)]

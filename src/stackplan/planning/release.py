@@ -30,6 +30,12 @@ from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics import Body, Pose, SimParams, World
 from stackplan.planning.convexparts import ConvexParts, collision_parts, contact_region
+from stackplan.planning.landing import (
+    HeightMap,
+    LayeredHeightMap,
+    surface_points,
+    tower_heightmap,
+)
 from stackplan.planning.polygons import convex_hull_2d
 from stackplan.planning.resting import RestingParams, SurfacePatch, top_patch
 
@@ -95,8 +101,8 @@ class ReleaseParams:
     settle_angular_rad_s: float = field(default=0.04, metadata={"help": "still: angular speed"})
     hold_steps: int = field(default=96, metadata={"help": "steps simulated after settling"})
     hold_creep_m: float = field(default=0.0005, metadata={"help": "creep allowed during hold"})
-    max_shift_m: float = field(default=0.005, metadata={"help": "tower object displacement cap"})
-    max_turn_deg: float = field(default=3.0, metadata={"help": "tower object rotation cap"})
+    max_shift_m: float = field(default=0.008, metadata={"help": "tower object displacement cap"})
+    max_turn_deg: float = field(default=5.0, metadata={"help": "tower object rotation cap"})
     max_drop_m: float = field(default=0.03, metadata={"help": "candidate fall cap"})
     max_rock_deg: float = field(
         default=30.0, metadata={"help": "a candidate turning more than this has rolled off"}
@@ -109,10 +115,10 @@ class ReleaseParams:
         default=0.001, metadata={"help": "corners this close to a support count as contact"}
     )
     max_drift_m: float = field(
-        default=0.006, metadata={"help": "cap on an object's displacement since its placement"}
+        default=0.008, metadata={"help": "cap on an object's displacement since its placement"}
     )
     max_drift_deg: float = field(
-        default=6.0, metadata={"help": "cap on an object's rotation since its placement"}
+        default=8.0, metadata={"help": "cap on an object's rotation since its placement"}
     )
 
     def __post_init__(self) -> None:
@@ -226,6 +232,8 @@ class TowerState:
         Highest point of the tower.
     state_id : int
         Saved physics state of this tower (-1 for the empty tower).
+    heightmaps : tuple of HeightMap
+        Top of each object where it was placed (its collision parts), for landing tests.
     """
 
     object_ids: tuple[str, ...]
@@ -235,10 +243,15 @@ class TowerState:
     top: SurfacePatch | None
     top_z: float
     state_id: int
+    heightmaps: tuple[HeightMap, ...] = ()
 
     @property
     def count(self) -> int:
         return len(self.object_ids)
+
+    def support(self, index: int) -> LayeredHeightMap:
+        """What object ``index`` stands on: the objects below it (none: the ground)."""
+        return LayeredHeightMap(self.heightmaps[:index])
 
 
 @dataclass(frozen=True)
@@ -369,14 +382,17 @@ class TowerSim:
         self._hulls: dict[str, np.ndarray] = {}
         self._parked: dict[str, Pose] = {}
         self._parts: dict[str, ConvexParts] = {}
+        self._points: dict[str, np.ndarray] = {}
         for index, obj in enumerate(objects):
             park = Pose([_PARK_SPACING_M * (index + 1), 0.0, _PARK_HEIGHT_M], [0, 0, 0, 1])
             body = self.world.add(obj, definition=self.params.definition, pose=park)
             self.world.set_static(body, True)
             self.bodies[obj.id] = body
             self._parked[obj.id] = park
-            self._hulls[obj.id] = np.asarray(obj.load_mesh().convex_hull.vertices, dtype=float)
+            mesh = obj.load_mesh()
+            self._hulls[obj.id] = np.asarray(mesh.convex_hull.vertices, dtype=float)
             self._parts[obj.id] = collision_parts(obj, self.params.definition)
+            self._points[obj.id] = surface_points(mesh)
         self._states: set[int] = set()
         self.steps_total = 0
         self.releases_total = 0
@@ -401,6 +417,14 @@ class TowerSim:
     def hull_vertices(self, object_id: str) -> np.ndarray:
         """(n, 3) float: convex hull vertices of the object's full mesh, object frame."""
         return self._hulls[object_id]
+
+    def surface_points(self, object_id: str) -> np.ndarray:
+        """(p, 3) float: surface points of the object, object frame."""
+        return self._points[object_id]
+
+    def heightmap(self, state: TowerState) -> LayeredHeightMap:
+        """Height map of the top of ``state``'s tower (its objects' collision parts)."""
+        return state.support(state.count)
 
     def empty(self) -> TowerState:
         """The empty tower: the ground."""
@@ -530,27 +554,30 @@ class TowerSim:
             if still >= p.settle_checks:
                 reason = "settled"
                 break
-        # hold: nothing may creep; contacts are gathered over the hold (the engine's manifold
-        # refreshes its few points; the union of what is seen is the polygon)
+        # hold: nothing may creep. The engine's contacts are read at the start, the middle
+        # and the end of the hold (its manifold refreshes its few points); the geometric
+        # contact region at the end. A screening release measures only the candidate's
+        # support and keeps the tower's other interfaces as they were.
         gathered: list[list[_Touch]] = [[] for _ in everyone]
-        logged = [*moving, body] if keep else [body]
+        measured = [*moving, body] if keep and complete else [body]
         if reason == "settled":
             before = np.array([world.pose(b).position for b in (*moving, body)])
-            # contacts are read at the start, the middle and the end of the hold
+            marks = sorted({0, hold_steps // 2, hold_steps})
             done = 0
-            for mark in sorted({0, hold_steps // 2, hold_steps}):
+            for mark in marks:
                 if mark > done:
                     world.step(mark - done)
                     steps += mark - done
                     done = mark
-                for b in logged:
+                for b in measured:
                     index = everyone.index(b)
-                    gathered[index].append(self._contacts_below(b, everyone[:index]))
+                    touch = self._contacts_below(b, everyone[:index], geometric=mark == marks[-1])
+                    gathered[index].append(touch)
             after = np.array([world.pose(b).position for b in (*moving, body)])
             if np.linalg.norm(after - before, axis=1).max() > p.hold_creep_m:
                 reason = "creeps"
         else:
-            gathered[-1].append(self._contacts_below(body, tower))
+            gathered[-1].append(self._contacts_below(body, tower, geometric=False))
         self.steps_total += steps
         final = world.pose(body)
         ends = [world.pose(b) for b in tower]
@@ -574,7 +601,7 @@ class TowerSim:
         new_state = None
         if stands and keep:
             interfaces = tuple(
-                state.interfaces[i] if i < len(frozen) else _support(rows)[0]
+                _support(rows)[0] if rows else state.interfaces[i]
                 for i, rows in enumerate(gathered)
             )
             new_state = self._capture(state, object_id, final, interfaces)
@@ -664,8 +691,9 @@ class TowerSim:
                 return True
         return False
 
-    def _contacts_below(self, body: Body, below: Sequence[Body]) -> _Touch:
-        """Where ``body`` rests on the ground and on the bodies ``below``, now.
+    def _contacts_below(self, body: Body, below: Sequence[Body], *, geometric: bool) -> _Touch:
+        """Where ``body`` rests on the ground and on the bodies ``below``, now (with
+        ``geometric``, the geometric contact region too; else the engine's points only).
 
         The engine tells which bodies touch and gives the normals and forces, but its contact
         manifold keeps at most four points per pair and, at rest, often only two: too few for
@@ -681,7 +709,7 @@ class TowerSim:
         band = self.params.contact_band_m
         mine = self._parts[body.obj.id].placed(self.world.pose(body))
         points = [contacts.position_on_b[keep][:, :2]]
-        for uid in np.unique(contacts.body_b[keep]):
+        for uid in np.unique(contacts.body_b[keep]) if geometric else ():
             if uid == ground:
                 points.append(contact_region(mine, None, band_m=band))
             else:
@@ -717,6 +745,7 @@ class TowerSim:
         )
         state_id = self.world.save_state()
         self._states.add(state_id)
+        placed = tower_heightmap([self._parts[object_id].placed(final)])
         return TowerState(
             object_ids=ids,
             poses=poses,
@@ -725,6 +754,7 @@ class TowerSim:
             top=top,
             top_z=top_z,
             state_id=state_id,
+            heightmaps=(*state.heightmaps, placed),
         )
 
     def masses(self, object_ids: Sequence[str]) -> np.ndarray:

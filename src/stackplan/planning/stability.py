@@ -57,10 +57,10 @@ class StabilityWeights:
     tilt: float = field(default=0.5, metadata={"help": "weight of the contact-normal tilt"})
     shift: float = field(default=0.5, metadata={"help": "weight of the tower's displacement"})
     rock: float = field(default=0.25, metadata={"help": "weight of the new object's rocking"})
-    top: float = field(default=0.75, metadata={"help": "weight of the new top's quality"})
+    top: float = field(default=1.0, metadata={"help": "weight of the new top's quality"})
     order: float = field(default=0.5, metadata={"help": "weight of the large-stones-low prior"})
     margin_scale_m: float = field(
-        default=0.02, metadata={"help": "margin beyond which no more credit is given"}
+        default=0.01, metadata={"help": "margin beyond which no more credit is given"}
     )
     shift_scale_m: float = field(
         default=0.002, metadata={"help": "tower displacement that costs the full shift weight"}

@@ -1,0 +1,210 @@
+"""The paper's greedy planner against the stability planner, on the same generated rock sets.
+
+Every run goes through the experiment runner (``stackplan experiment``): each planner gets the
+same random subsets of one generated objects set and the same seeds, and every plan is judged
+by ``stackplan verify``, without and with placement noise. Three sweeps:
+
+* ``planners10``: subsets of 10 rocks (``--sets10`` of them), greedy with 30 samples per object
+  (the issue's time reference) and the stability planner with its defaults;
+* ``planners25``: subsets of 25 rocks (``--sets25``), the same two planners;
+* ``ablation`` (with ``--ablation``): the rungs of the stability planner, each adding one idea,
+  on the first ``--ablation-sets`` subsets of 10.
+
+It prints one table (median and mean tower count, verify standing rate without noise and the
+mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
+reports and plots under ``--out`` (default ``docs/planners``). Results files are JSON lines in
+``--work``; running the same command again resumes (finished runs are skipped).
+
+    python benchmarks/planners_bench.py [--objects DIR] [--work DIR] [--sets10 10] [--sets25 3]
+        [--ablation] [--ablation-sets 5] [--trials 10] [--workers 2] [--out docs/planners]
+
+Without ``--objects`` a 40-rock scene is generated (``stackplan rocks``, seed 5) and
+preprocessed into ``WORK/rocks40`` once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from stackplan import __version__
+from stackplan.experiments.config import PlannerEntry, SweepConfig
+from stackplan.experiments.executors import make_executor
+from stackplan.experiments.report import write_report
+from stackplan.experiments.results import RunRecord, read_results
+from stackplan.experiments.runner import run_sweep
+from stackplan.fileio import atomic_write_text
+
+log = logging.getLogger("planners_bench")
+
+SCENE_SEED = 5
+SCENE_COUNT = 40
+
+#: The main comparison: the paper's planner at the issue's time reference, and ours.
+MAIN = (
+    PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
+    PlannerEntry("stable", "stable", {}),
+)
+
+
+def ablation_rungs() -> tuple[PlannerEntry, ...]:
+    """Each rung adds one idea to the one before (see docs/planners.md)."""
+    from stackplan.planning.beam import ABLATION
+
+    return tuple(PlannerEntry("stable", label, dict(values)) for label, values in ABLATION)
+
+
+def objects_set(args: argparse.Namespace) -> Path:
+    """The objects folder: ``--objects``, or a generated 40-rock set (made once)."""
+    if args.objects is not None:
+        return args.objects
+    root = args.work / f"rocks{SCENE_COUNT}"
+    if (root / "objects.json").is_file():
+        return root
+    from stackplan.geometry.rocks import SceneParams, scene_file_bytes
+    from stackplan.preprocess import preprocess_scan
+
+    args.work.mkdir(parents=True, exist_ok=True)
+    scan = args.work / f"rocks{SCENE_COUNT}.obj"
+    scan.write_bytes(
+        scene_file_bytes(SceneParams(count=SCENE_COUNT), seed=SCENE_SEED, suffix=".obj")
+    )
+    log.info("preprocessing %s (once)", scan)
+    preprocess_scan(scan, root, workers=args.workers, cache_dir=args.work / "cache")
+    return root
+
+
+def sweep(
+    name: str,
+    objects: Path,
+    planners: tuple[PlannerEntry, ...],
+    *,
+    n_objects: int,
+    repeats: int,
+    args: argparse.Namespace,
+) -> list[RunRecord]:
+    config = SweepConfig(
+        name=name,
+        objects=str(objects),
+        planners=planners,
+        n_objects=n_objects,
+        repeats=repeats,
+        base_seed=0,
+        verify={"noise_mm": 2.0, "noise_deg": 2.0, "trials": args.trials},
+    )
+    results = args.work / f"{name}.jsonl"
+    began = time.perf_counter()
+    summary = run_sweep(
+        config,
+        results_path=results,
+        executor=make_executor("pool", workers=args.workers),
+        keep_going=True,
+    )
+    log.info("%s: %s in %.0f s", name, summary, time.perf_counter() - began)
+    records = [r for r in read_results(results) if r.repeat < repeats]
+    write_report(records, args.out / name, title=name, sources=[results])
+    return records
+
+
+def summary_rows(records: list[RunRecord], sweep_name: str) -> list[dict[str, Any]]:
+    rows = []
+    for label in dict.fromkeys(r.planner for r in records):
+        runs = [r for r in records if r.planner == label]
+        counts = [r.count for r in runs]
+        rates = [r.standing_rate for r in runs if r.standing_rate is not None]
+        rows.append(
+            {
+                "sweep": sweep_name,
+                "planner": label,
+                "objects": runs[0].cell.get("n_objects", len(runs[0].objects)),
+                "runs": len(runs),
+                "median": statistics.median(counts),
+                "mean": statistics.fmean(counts),
+                "stands": sum(r.stands for r in runs) / len(runs),
+                "noisy": statistics.fmean(rates) if rates else float("nan"),
+                "noisy90": sum(rate >= 0.9 for rate in rates) / len(rates) if rates else 0.0,
+                "wall": statistics.fmean(r.planning_seconds for r in runs),
+                "cpu": statistics.fmean(r.cpu_seconds for r in runs if r.cpu_seconds is not None),
+            }
+        )
+    return rows
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    header = (
+        "| sweep | planner | objects | runs | median count | mean count | stands (no noise) "
+        "| standing rate, 2 mm / 2 deg (mean) | plans >= 90 % under noise "
+        "| planning wall s (mean) | run CPU s (mean) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = [
+        f"| {r['sweep']} | {r['planner']} | {r['objects']} | {r['runs']} | {r['median']:g} "
+        f"| {r['mean']:.2f} | {100 * r['stands']:.0f} % | {100 * r['noisy']:.0f} % "
+        f"| {100 * r['noisy90']:.0f} % | {r['wall']:.1f} | {r['cpu']:.1f} |"
+        for r in rows
+    ]
+    return header + "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", type=Path, default=None, help="objects folder to use")
+    parser.add_argument("--work", type=Path, default=Path("results/planners_bench"))
+    parser.add_argument("--out", type=Path, default=Path("docs/planners"))
+    parser.add_argument("--sets10", type=int, default=10, help="subsets of 10 rocks")
+    parser.add_argument("--sets25", type=int, default=3, help="subsets of 25 rocks (0: none)")
+    parser.add_argument("--ablation", action="store_true", help="also run the ablation")
+    parser.add_argument("--ablation-sets", type=int, default=5)
+    parser.add_argument("--trials", type=int, default=10, help="noisy verification builds")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr)
+
+    began = time.perf_counter()
+    objects = objects_set(args)
+    rows = summary_rows(
+        sweep("planners10", objects, MAIN, n_objects=10, repeats=args.sets10, args=args),
+        "planners10",
+    )
+    if args.sets25:
+        rows += summary_rows(
+            sweep("planners25", objects, MAIN, n_objects=25, repeats=args.sets25, args=args),
+            "planners25",
+        )
+    if args.ablation:
+        rows += summary_rows(
+            sweep(
+                "ablation",
+                objects,
+                ablation_rungs(),
+                n_objects=10,
+                repeats=args.ablation_sets,
+                args=args,
+            ),
+            "ablation",
+        )
+    elapsed = time.perf_counter() - began
+    text = table(rows)
+    print(text)
+    command = " ".join(["python", "benchmarks/planners_bench.py", *sys.argv[1:]])
+    atomic_write_text(
+        args.out / "bench.md",
+        "# Planner benchmark\n\n"
+        f"Command: `{command}`  \n"
+        f"Objects: `{objects}` ({SCENE_COUNT} generated rocks, scene seed {SCENE_SEED} unless "
+        "`--objects` was given); verification noise 2 mm / 2 degrees, "
+        f"{args.trials} noisy builds per plan.  \n"
+        f"Machine: {platform.machine()}, Python {platform.python_version()}, stackplan "
+        f"{__version__}; this run took {elapsed / 60:.1f} min (including resumed work).\n\n" + text,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
