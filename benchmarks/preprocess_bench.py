@@ -133,8 +133,8 @@ def bench_decomposers() -> list[dict]:
     return rows
 
 
-def _tree_rss_mb(root: int) -> float:
-    """Resident memory of process ``root`` and all its descendants now, MB (from /proc)."""
+def _tree_rss_mb(root: int) -> tuple[float, float]:
+    """Resident memory of process ``root`` alone and with all its descendants now, MB."""
     parents: dict[int, int] = {}
     rss: dict[int, int] = {}
     for entry in os.listdir("/proc"):
@@ -154,7 +154,7 @@ def _tree_rss_mb(root: int) -> float:
             if parent == pid and child not in members:
                 members.add(child)
                 frontier.append(child)
-    return sum(rss.get(pid, 0) for pid in members) / 2**20
+    return rss.get(root, 0) / 2**20, sum(rss.get(pid, 0) for pid in members) / 2**20
 
 
 class PeakMemory:
@@ -162,12 +162,15 @@ class PeakMemory:
 
     def __init__(self) -> None:
         self.peak_mb = 0.0
+        self.main_peak_mb = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            self.peak_mb = max(self.peak_mb, _tree_rss_mb(os.getpid()))
+            main, tree = _tree_rss_mb(os.getpid())
+            self.main_peak_mb = max(self.main_peak_mb, main)
+            self.peak_mb = max(self.peak_mb, tree)
             self._stop.wait(0.2)
 
     def __enter__(self) -> PeakMemory:
@@ -213,14 +216,13 @@ def run_case(case: str, folder: Path) -> dict:
             size["scan"], folder / "objects", PreprocessParams(), cache_dir=folder / "cache"
         )
     seconds = time.perf_counter() - start
-    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {
         "case": case,
         **size,
         "objects": len(result.objects),
         "dropped": len(result.dropped),
         "preprocess_s": seconds,
-        "peak_rss_main_mb": own,
+        "peak_rss_main_mb": tree.main_peak_mb,
         "peak_rss_tree_mb": tree.peak_mb,
         "cores": os.cpu_count(),
         "load_average": os.getloadavg()[0],
@@ -250,9 +252,9 @@ def print_cases(rows: list[dict]) -> None:
             f"{r['peak_rss_tree_mb']:.0f} | {r['load_average']:.1f} |"
         )
     print(
-        f"cores: {rows[0]['cores']}; main = ru_maxrss of the preprocessing process; all "
-        "processes = peak of the sum over it and its workers, sampled every 0.2 s; load = "
-        "1-minute load average at the end"
+        f"cores: {rows[0]['cores']}; peak resident memory of the preprocessing process and of "
+        "the sum over it and its workers, sampled every 0.2 s from /proc; load = 1-minute "
+        "load average at the end"
     )
 
 
