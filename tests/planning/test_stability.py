@@ -170,7 +170,8 @@ def test_top_quality_of_level_tilted_and_pointed_tops():
     weights = StabilityWeights()
     box = trimesh.creation.box([0.2, 0.2, 0.05])
     assert top_quality(top_patch(box.vertices), weights) == pytest.approx(1.0)
-    box.apply_transform(trimesh.transformations.rotation_matrix(np.radians(12.5), [1, 0, 0]))
+    # tilted half way to the friction-limited 10 degrees: half as good
+    box.apply_transform(trimesh.transformations.rotation_matrix(np.radians(5.0), [1, 0, 0]))
     assert top_quality(top_patch(box.vertices), weights) == pytest.approx(0.5, abs=0.01)
     point = SurfacePatch(np.zeros((1, 2)), np.array([0, 0, 1.0]), 0.1, 0.0, np.pi / 2)
     assert top_quality(point, weights) == 0.0

@@ -298,6 +298,13 @@ class StableSearch:
         self.close()
 
     # -- one candidate --------------------------------------------------------------------
+    def support_friction(self, state: TowerState) -> float:
+        """Friction coefficient of what the next object lands on: the top object, or the
+        ground. (The engine's contact friction is the product of the two bodies'.)"""
+        if state.count == 0:
+            return self.sim.world.params.ground_friction
+        return self.objects[state.object_ids[-1]].friction
+
     def remaining(self, node: Node) -> list[ObjectDef]:
         placed = set(node.state.object_ids)
         return [self.objects[i] for i in self.order if i not in placed]
@@ -345,7 +352,7 @@ class StableSearch:
             margin_m=float(margins[-1]),
             substack_margin_m=float(min(margins[:-1].min(initial=np.inf), loaded_own)),
             tilt_rad=contact_tilt(release.normals, release.forces),
-            friction=obj.friction,
+            friction=obj.friction * self.support_friction(node.state),
             shift_m=release.shift_m,
             rock_rad=release.rock_rad,
             top_quality=top_quality(state.top, self.params.weights),
@@ -440,6 +447,7 @@ class StableSearch:
             tower_masses_kg=self.sim.masses(node.state.object_ids),
             heightmap=self.sim.heightmap(node.state),
             points={i: self.sim.surface_points(i) for i in self.objects},
+            support_friction=self.support_friction(node.state),
             params=candidate_params,
             weights=p.weights,
             rng=self.rng,

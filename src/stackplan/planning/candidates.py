@@ -13,7 +13,9 @@ with the stability cost (:mod:`stackplan.planning.stability`) on *predicted* ter
   in (base + offset) intersected with the top patch is the smaller of the base's own margin
   and the target's margin in the top patch;
 - sub-stack margins with the new mass at the target point, over the interfaces measured so far;
-- contact tilt: the tilt of the top patch; shift and rocking: zero;
+- contact tilt: the slope under the predicted contact (landing) or of the top patch (flat),
+  against the friction angle of the pair (the engine multiplies the two coefficients);
+  shift and rocking: zero;
 - top quality of the resting pose's top, and the large-stones-low share.
 
 For every (object, resting pose, yaw, tilt) the best of a small grid of target points around
@@ -47,6 +49,9 @@ from stackplan.planning.stability import (
 )
 
 Alignment = Literal["level", "top", "both"]
+
+#: Costs closer than this are a tie; the target nearer the top patch's centre wins it.
+_TIE = 1e-3
 Predictor = Literal["landing", "flat"]
 
 
@@ -210,6 +215,7 @@ def propose(
     tower_masses_kg: np.ndarray,
     heightmap: HeightField,
     points: Mapping[str, np.ndarray],
+    support_friction: float,
     params: CandidateParams,
     weights: StabilityWeights,
     rng: np.random.Generator,
@@ -229,6 +235,10 @@ def propose(
     points : mapping of object id to (p, 3) float
         Surface points of each object (the tower's and the remaining ones), object frame (for
         the landing predictor).
+    support_friction : float
+        Friction coefficient of what the candidate lands on (the top object, or the ground).
+        The physics engine combines two bodies' coefficients by multiplying them, so two
+        stones of 0.4 grip like 0.16 (they slide on a slope steeper than 9 degrees).
     params : CandidateParams
     weights : StabilityWeights
     rng : numpy.random.Generator
@@ -285,22 +295,24 @@ def propose(
                                 for a in landings
                             ]
                         )
+                        slopes = np.array([a.tilt_rad for a in landings])
                     else:
                         margins = np.minimum(pose.base_margin_m, top_margin)
+                        slopes = np.full(len(targets), top_tilt)
                     best: tuple[float, int, StabilityTerms] | None = None
                     for index, target_margin in enumerate(margins):
                         terms = StabilityTerms(
                             margin_m=float(target_margin),
                             substack_margin_m=float(substack[index]),
-                            tilt_rad=float(top_tilt),
-                            friction=obj.friction,
+                            tilt_rad=float(slopes[index]),
+                            friction=obj.friction * support_friction,
                             shift_m=0.0,
                             rock_rad=0.0,
                             top_quality=quality,
                             order=order,
                         )
                         cost = stability_cost(terms, weights)
-                        if best is None or cost < best[0] - 1e-12:
+                        if best is None or cost < best[0] - _TIE:
                             best = (cost, index, terms)
                     assert best is not None
                     cost, index, terms = best

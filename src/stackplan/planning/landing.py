@@ -149,12 +149,16 @@ class Landing:
         Margin of the centre of mass in ``support_xy`` (negative outside).
     on_ground : bool
         Some of those points rest on the ground instead of the tower.
+    tilt_rad : float
+        Slope of what it rests on: of the plane through the touching points of the tower,
+        or of the height map's gradient where there are too few to fit one.
     """
 
     com_height_m: float
     support_xy: np.ndarray
     margin_m: float
     on_ground: bool
+    tilt_rad: float = 0.0
 
 
 def land(
@@ -199,9 +203,25 @@ def land(
                 support_xy=polygon,
                 margin_m=signed_margin(offsets[k], polygon),
                 on_ground=bool(np.any(touching & ~on_tower[k])),
+                tilt_rad=_slope(xy[k][touching], floor[k][touching], heightmap),
             )
         )
     return out
+
+
+def _slope(xy: np.ndarray, heights: np.ndarray, heightmap: HeightField) -> float:
+    """Tilt of the surface under touching points ``xy`` (m, 2) with ``heights`` (m,): a plane
+    fit when they span an area, else the height map's gradient at their centre."""
+    if len(xy) >= 3 and convex_hull_2d(xy, tolerance_m=1e-4).shape[0] >= 3:
+        design = np.column_stack([xy, np.ones(len(xy))])
+        (a, b, _), *_ = np.linalg.lstsq(design, heights, rcond=None)
+    else:
+        centre = xy.mean(axis=0)
+        step = 0.003
+        probe = centre + np.array([[step, 0.0], [-step, 0.0], [0.0, step], [0.0, -step]])
+        h, _ = heightmap.sample(probe)
+        a, b = (h[0] - h[1]) / (2 * step), (h[2] - h[3]) / (2 * step)
+    return float(np.arctan(np.hypot(a, b)))
 
 
 def _lowered(

@@ -60,7 +60,7 @@ class RestingParams:
     )
     top_tolerance_m: float = field(default=0.0025, metadata={"help": "depth band of the top patch"})
     top_max_tilt_deg: float = field(
-        default=25.0, metadata={"help": "steepest plane that counts as a top"}
+        default=15.0, metadata={"help": "steepest plane that counts as a top"}
     )
 
     def __post_init__(self) -> None:

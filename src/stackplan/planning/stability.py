@@ -20,7 +20,9 @@ priorities:
   centre of mass of everything above that interface inside that interface's polygon. A rock
   that is stable on its own can still tip the whole upper tower over a lower edge.
 - :math:`\\theta`: normal-force-weighted tilt of the contact normals under the new object;
-  :math:`\\theta_f = \\arctan\\mu` is the friction angle where it would slide.
+  :math:`\\theta_f = \\arctan\\mu` is the friction angle where it would slide, with
+  :math:`\\mu` the *pair's* coefficient: pybullet multiplies the two bodies' coefficients,
+  so two stones of 0.4 slide on 9 degrees.
 - :math:`\\delta`: the largest displacement of any object already in the tower while the new
   one was released (the tower's own answer to the new load); :math:`\\delta_0` its scale.
 - :math:`\\rho`: how much the new object rotated between release and rest. A rock that rocks
@@ -72,7 +74,7 @@ class StabilityWeights:
         default=0.03, metadata={"help": "inscribed radius of a top patch that counts as perfect"}
     )
     top_max_tilt_deg: float = field(
-        default=25.0, metadata={"help": "top tilt at which the top quality falls to zero"}
+        default=10.0, metadata={"help": "top tilt at which the top quality falls to zero"}
     )
 
     def __post_init__(self) -> None:
@@ -104,7 +106,8 @@ class StabilityTerms:
     tilt_rad : float
         Force-weighted tilt of the contact normals under the new object.
     friction : float
-        Friction coefficient of the contact (sets the friction angle).
+        Friction coefficient of the contact, the product of the two bodies' coefficients as
+        the physics engine combines them (sets the friction angle).
     shift_m : float
         Largest displacement of a tower object during the release.
     rock_rad : float
