@@ -207,3 +207,14 @@ def test_a_failed_run_leaves_the_previous_set_untouched(tmp_path):
     assert (out / "objects.json").read_bytes() == before
     assert load_object_set(out).ids == ("obj_000",)
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_rock_set_fixture_is_five_small_loadable_rocks(rock_set):
+    assert len(rock_set) == 5
+    for obj in rock_set:
+        assert 0.05 < np.max(obj.extents_m) < 0.13
+        assert obj.metadata["mass_properties_method"] == "closed-mesh"
+        assert obj.metadata["parts"]["fine"] >= obj.metadata["parts"]["convex"] >= 1
+    with World() as world:
+        bodies = [world.add(obj, definition="full") for obj in rock_set]
+        assert len(bodies) == 5
