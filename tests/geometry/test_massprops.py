@@ -52,9 +52,10 @@ def test_open_mesh_falls_back_to_a_reconstructed_closed_surface():
     assert not opened.is_watertight
     closed, method, notes = close_mesh(opened, resolution=40)
     assert closed.is_watertight
-    assert method in ("reconstructed-surface (open mesh)", "closed-mesh (holes filled)")
-    assert closed.volume == pytest.approx(sphere.volume, rel=0.1)
-    assert any("open" in n or "filled" in n for n in notes)
+    assert method == "reconstructed-surface (open mesh)"
+    # the hole (a cap 1.5 cm high) is closed smoothly: between the cut sphere and the sphere
+    assert 0.9 * sphere.volume < closed.volume < 1.02 * sphere.volume
+    assert any("open" in n for n in notes)
 
 
 def test_open_sheet_has_zero_volume():
