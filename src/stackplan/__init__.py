@@ -4,7 +4,8 @@ The package is cut by concern:
 
 - :mod:`stackplan.geometry` -- pure mesh work (scans, splitting, mass properties, decomposition).
 - :mod:`stackplan.assets` -- object definitions on disk (``object.json``, URDF, manifest).
-- :mod:`stackplan.physics` -- the only place that imports pybullet (:class:`~stackplan.physics.World`).
+- :mod:`stackplan.physics` -- the only place that imports pybullet
+  (:class:`~stackplan.physics.World`).
 - :mod:`stackplan.planning` -- pose planners and the plan file format.
 - :mod:`stackplan.experiments` -- parameter sweeps, executors and reports.
 - :mod:`stackplan.cli` -- the thin ``stackplan`` command line.

@@ -59,7 +59,8 @@ def urdf_text(
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="{mass_kg:.9g}"/>
-      <inertia ixx="{inertia[0]:.9g}" ixy="0" ixz="0" iyy="{inertia[1]:.9g}" iyz="0" izz="{inertia[2]:.9g}"/>
+      <inertia ixx="{inertia[0]:.9g}" ixy="0" ixz="0"
+               iyy="{inertia[1]:.9g}" iyz="0" izz="{inertia[2]:.9g}"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
