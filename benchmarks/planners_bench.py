@@ -5,8 +5,9 @@ same random subsets of one generated objects set and the same seeds, and every p
 by ``stackplan verify``, without and with placement noise. Three sweeps:
 
 * ``planners10``: subsets of 10 rocks (``--sets10`` of them), greedy with 30 samples per object
-  (the issue's time reference) and the stability planner with its defaults;
-* ``planners25``: subsets of 25 rocks (``--sets25``), the same two planners;
+  (the issue's time reference), the stability planner (``stable``, noise check in the loop)
+  and its variant without the noise check (``stable-tall``);
+* ``planners25``: subsets of 25 rocks (``--sets25``), the same three planners;
 * ``ablation`` (with ``--ablation``): the rungs of the stability planner, each adding one idea,
   on the first ``--ablation-sets`` subsets of 10.
 
@@ -50,6 +51,7 @@ SCENE_COUNT = 40
 MAIN = (
     PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
     PlannerEntry("stable", "stable", {}),
+    PlannerEntry("stable-tall", "stable-tall", {}),
 )
 
 
@@ -157,7 +159,7 @@ def main() -> int:
     parser.add_argument("--objects", type=Path, default=None, help="objects folder to use")
     parser.add_argument("--work", type=Path, default=Path("results/planners_bench"))
     parser.add_argument("--out", type=Path, default=Path("docs/planners"))
-    parser.add_argument("--sets10", type=int, default=10, help="subsets of 10 rocks")
+    parser.add_argument("--sets10", type=int, default=10, help="subsets of 10 rocks (0: none)")
     parser.add_argument("--sets25", type=int, default=3, help="subsets of 25 rocks (0: none)")
     parser.add_argument("--ablation", action="store_true", help="also run the ablation")
     parser.add_argument("--ablation-sets", type=int, default=5)
@@ -168,10 +170,12 @@ def main() -> int:
 
     began = time.perf_counter()
     objects = objects_set(args)
-    rows = summary_rows(
-        sweep("planners10", objects, MAIN, n_objects=10, repeats=args.sets10, args=args),
-        "planners10",
-    )
+    rows = []
+    if args.sets10:
+        rows += summary_rows(
+            sweep("planners10", objects, MAIN, n_objects=10, repeats=args.sets10, args=args),
+            "planners10",
+        )
     if args.sets25:
         rows += summary_rows(
             sweep("planners25", objects, MAIN, n_objects=25, repeats=args.sets25, args=args),

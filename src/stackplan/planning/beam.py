@@ -63,7 +63,7 @@ from stackplan.planning.release import (
     TowerSim,
     TowerState,
 )
-from stackplan.planning.resting import RestingParams, RestingPose, resting_poses
+from stackplan.planning.resting import RestingParams, RestingPose, free_poses, resting_poses
 from stackplan.planning.stability import (
     StabilityTerms,
     StabilityWeights,
@@ -276,10 +276,18 @@ class StableSearch:
         if len(self.objects) != len(objects):
             raise ParameterError("the objects to stack have duplicate ids")
         self.order = [obj.id for obj in objects]
-        self.resting: dict[str, tuple[RestingPose, ...]] = {
-            obj.id: resting_poses(obj.load_mesh(), params=params.resting, name=obj.id)
-            for obj in objects
-        }
+        self.resting: dict[str, tuple[RestingPose, ...]] = {}
+        for obj in objects:
+            mesh = obj.load_mesh()
+            plane = resting_poses(mesh, params=params.resting, name=obj.id)
+            free = free_poses(
+                mesh,
+                params.candidates.free_orientations,
+                rng=rng,
+                params=params.resting,
+                name=obj.id,
+            )
+            self.resting[obj.id] = (*plane[: params.candidates.poses_per_object], *free)
         self.sim = TowerSim(
             objects, simulation=simulation, params=params.release, surfaces=params.resting
         )
@@ -457,10 +465,13 @@ class StableSearch:
         if thorough and p.refine.refined:
             children = self._refine(node, children, stats)
         accepted: list[Child] = []
-        judged = 0
+        rejected: set[str] = set()  # objects that failed the noise check: their other poses
+        judged = 0  # are mostly the same placement turned, not worth judging again
         for index, screened in enumerate(children):
-            if len(accepted) >= keep or any(
-                a.candidate.object_id == screened.candidate.object_id for a in accepted
+            if (
+                len(accepted) >= keep
+                or screened.candidate.object_id in rejected
+                or any(a.candidate.object_id == screened.candidate.object_id for a in accepted)
             ):
                 self.discard(screened)
                 continue
@@ -485,6 +496,7 @@ class StableSearch:
                 )
                 if rate < p.noise.min_standing:
                     stats.noise_rejected += 1
+                    rejected.add(child.candidate.object_id)
                     self.discard(child)
                     continue
                 child = dataclasses.replace(child, noise_standing=rate)
@@ -713,7 +725,12 @@ def _factory(name: str, defaults: Mapping[str, Any]):
 
 #: The registered variants (name -> parameters over the defaults).
 VARIANTS: dict[str, dict[str, Any]] = {
-    "stable": {},
+    # the full planner: every placement must also stand under placement noise
+    "stable": {"noise.trials": 3},
+    # the same without the noise check: taller towers, more fragile under noise
+    "stable-tall": {"noise.trials": 0},
+    # the full planner with a beam of 2 partial towers, 2 children each
+    "stable-beam": {"noise.trials": 3, "beam_width": 2, "branch": 2},
 }
 
 #: The rungs of the ablation (``benchmarks/planners_bench.py --ablation``), each adding one idea

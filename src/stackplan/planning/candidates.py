@@ -63,6 +63,10 @@ class CandidateParams:
     ----------
     poses_per_object : int
         Resting poses considered per object (most probable first).
+    free_orientations : int
+        Orientations drawn uniformly over SO(3) per object (once per search), tried besides
+        the resting poses: a dent can sit on a bump (see
+        :func:`~stackplan.planning.resting.free_poses`).
     yaws : int
         Yaw angles per (object, resting pose), evenly spaced from a random start.
     offsets : int
@@ -91,6 +95,9 @@ class CandidateParams:
     """
 
     poses_per_object: int = field(default=4, metadata={"help": "resting poses per object"})
+    free_orientations: int = field(
+        default=0, metadata={"help": "random orientations per object, besides resting poses"}
+    )
     yaws: int = field(default=8, metadata={"help": "yaw angles per resting pose"})
     offsets: int = field(default=5, metadata={"help": "target grid points per side"})
     offset_step_m: float = field(default=0.008, metadata={"help": "target grid spacing"})
@@ -118,6 +125,8 @@ class CandidateParams:
         for name in ("poses_per_object", "yaws", "offsets", "simulated", "per_object"):
             if getattr(self, name) < 1:
                 raise ParameterError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.free_orientations < 0:
+            raise ParameterError(f"free_orientations must be >= 0, got {self.free_orientations}")
         if not (self.offset_step_m > 0 and self.band_m > 0):
             raise ParameterError("offset_step_m and band_m must be positive")
         if not 0.0 <= self.tip_deg < 30.0:
@@ -227,7 +236,8 @@ def propose(
     state : TowerState
     remaining : sequence of ObjectDef
         Objects not yet in the tower.
-    resting : mapping of object id to its resting poses
+    resting : mapping of object id to the orientations to try (its resting poses, the most
+        probable ``poses_per_object`` of them, and any free orientations)
     tower_masses_kg : (n,) float
         Masses of the tower's objects, bottom first.
     heightmap : HeightMap or LayeredHeightMap
@@ -275,7 +285,7 @@ def propose(
                 for t in targets
             ]
         )
-        for pose in resting[obj.id][: params.poses_per_object]:
+        for pose in resting[obj.id]:
             quality = top_quality(pose.top, weights)
             phase = float(rng.uniform(0.0, 2.0 * np.pi))
             for k in range(params.yaws):

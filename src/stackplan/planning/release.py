@@ -172,6 +172,9 @@ class NoiseParams:
         ... or when its centre of mass drops or slides more than this (verify: 10 mm).
     penetration_m : float
         Noisy poses entering the tower deeper than this are raised clear.
+    max_speed_m_s : float
+        A noisy release that has not settled by the step cap still passes if its fastest point
+        moves slower than this (verify's "moving" threshold).
     screen : bool
         Noisy releases are screening releases (see :meth:`TowerSim.release`): the lower
         tower is frozen, which is much cheaper on a tall tower.
@@ -184,7 +187,7 @@ class NoiseParams:
         default=1.0, metadata={"help": "fraction of noisy releases that must stand"}
     )
     judged: int = field(
-        default=3, metadata={"help": "best placements judged under noise per layer"}
+        default=4, metadata={"help": "best placements judged under noise per layer"}
     )
     max_rock_deg: float = field(
         default=8.0, metadata={"help": "largest rotation of a noisily placed object"}
@@ -194,6 +197,9 @@ class NoiseParams:
     )
     penetration_m: float = field(
         default=0.001, metadata={"help": "deeper penetrations of a noisy pose are lifted clear"}
+    )
+    max_speed_m_s: float = field(
+        default=0.005, metadata={"help": "a noisy release still moving slower passes"}
     )
     screen: bool = field(
         default=True, metadata={"help": "noisy releases freeze the lower tower (cheaper)"}
@@ -206,7 +212,14 @@ class NoiseParams:
             )
         if not 0.0 < self.min_standing <= 1.0:
             raise ParameterError(f"min_standing must be in (0, 1], got {self.min_standing}")
-        for name in ("noise_mm", "noise_deg", "max_rock_deg", "max_travel_m", "penetration_m"):
+        for name in (
+            "noise_mm",
+            "noise_deg",
+            "max_rock_deg",
+            "max_travel_m",
+            "penetration_m",
+            "max_speed_m_s",
+        ):
             if not getattr(self, name) >= 0:
                 raise ParameterError(f"{name} must be >= 0, got {getattr(self, name)}")
 
@@ -282,6 +295,9 @@ class Release:
         Downward and horizontal travel of the candidate's centre of mass from release to rest.
     kinetic_energy_j : float
         The candidate's kinetic energy when judged.
+    speed_m_s : float
+        Speed of the candidate's fastest point when judged (centre-of-mass speed plus angular
+        speed times half its bounding-box diagonal, as ``stackplan verify`` measures it).
     support_xy : (k, 2) float
         Polygon of support under the candidate (world x, y).
     normals : (n, 3) float
@@ -303,6 +319,7 @@ class Release:
     drop_m: float
     slide_m: float
     kinetic_energy_j: float
+    speed_m_s: float
     support_xy: np.ndarray
     normals: np.ndarray
     forces: np.ndarray
@@ -345,6 +362,12 @@ def _support(touches: Sequence[_Touch]) -> tuple[np.ndarray, np.ndarray, np.ndar
     # the same corners seen at every look of the hold: merge them on a 0.1 mm grid
     xy = np.unique(np.round(points[:, :2] / 1e-4), axis=0) * 1e-4
     return convex_hull_2d(xy, tolerance_m=1e-4), last.normals, last.forces, on_ground
+
+
+def _fastest_point_speed(world: World, body: Body) -> float:
+    linear, angular = world.velocity(body)
+    half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
+    return float(np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal)
 
 
 def _angle_between(a: Rotation, b: Rotation) -> float:
@@ -617,6 +640,7 @@ class TowerSim:
             drop_m=max(0.0, float(pose.position[2] - final.position[2])),
             slide_m=float(np.linalg.norm(final.position[:2] - pose.position[:2])),
             kinetic_energy_j=world.kinetic_energy(body),
+            speed_m_s=_fastest_point_speed(world, body),
             support_xy=support,
             normals=normals,
             forces=forces,
@@ -646,14 +670,22 @@ class TowerSim:
             offset = np.zeros(3)
             offset[:2] = rng.normal(0.0, params.noise_mm / 1000.0, size=2)
             error = Rotation.from_rotvec(rng.normal(0.0, np.radians(params.noise_deg), size=3))
-            noisy = Pose.from_rotation(pose.position + offset, error * pose.rotation)
-            noisy = self._lift_clear(state, object_id, noisy, params.penetration_m)
-            result = self.release(state, object_id, noisy, keep=False, screen=params.screen)
+            target = Pose.from_rotation(pose.position + offset, error * pose.rotation)
+            lifted = self._lift_clear(state, object_id, target, params.penetration_m)
+            result = self.release(state, object_id, lifted, keep=False, screen=params.screen)
+            # judged as verify judges: against the noisy target, not the pose lifted clear
+            end = result.pose
+            drop = max(0.0, float(target.position[2] - end.position[2]))
+            slide = float(np.linalg.norm(end.position[:2] - target.position[:2]))
+            turned = _angle_between(target.rotation, end.rotation)
+            # a noisy placement that is still settling slowly at the step cap passes if it is
+            # as still as verify asks at the end of a build
+            slow = result.reason == "unsettled" and result.speed_m_s <= params.max_speed_m_s
             ok = (
-                result.stands
-                and result.rock_rad <= max_rock
-                and result.drop_m <= params.max_travel_m
-                and result.slide_m <= params.max_travel_m
+                (result.stands or slow)
+                and turned <= max_rock
+                and drop <= params.max_travel_m
+                and slide <= params.max_travel_m
             )
             if not ok:
                 failures += 1

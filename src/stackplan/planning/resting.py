@@ -275,6 +275,32 @@ def stable_faces(hull: trimesh.Trimesh) -> tuple[list[Rotation], np.ndarray]:
     return rotations, np.array([p for _, p in poses])
 
 
+def free_poses(
+    mesh: trimesh.Trimesh,
+    count: int,
+    *,
+    rng: np.random.Generator,
+    params: RestingParams | None = None,
+    name: str = "object",
+) -> tuple[RestingPose, ...]:
+    """``count`` orientations drawn uniformly over SO(3), described like resting poses.
+
+    On a plane they would tip over (their probability is 0 and their base margin often
+    negative), but on a bumpy tower a dent of the object can sit on a bump: the landing and tip
+    tests judge them on the tower, not on the plane. Indices count down from -1.
+    """
+    params = params or RestingParams()
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    if len(vertices) < 4 or not np.all(np.isfinite(vertices)):
+        raise GeometryError(f"{name}: the mesh needs at least 4 finite vertices")
+    hull_vertices = np.asarray(mesh.convex_hull.vertices, dtype=float)
+    rotations = Rotation.random(count, random_state=rng) if count else []
+    return tuple(
+        _describe(-1 - k, rotation, 0.0, hull_vertices, vertices, params)
+        for k, rotation in enumerate(rotations)
+    )
+
+
 def _describe(
     index: int,
     rotation: Rotation,
