@@ -98,3 +98,17 @@ def test_parameters_are_checked():
         RestingParams(max_poses=0)
     with pytest.raises(ParameterError, match="top_max_tilt_deg"):
         RestingParams(top_max_tilt_deg=95.0)
+
+
+def test_free_poses_are_random_orientations_described_like_resting_poses():
+    from stackplan.planning.resting import free_poses
+
+    box = _object_frame(trimesh.creation.box([0.2, 0.1, 0.05]))
+    first = free_poses(box, 3, rng=np.random.default_rng(4))
+    again = free_poses(box, 3, rng=np.random.default_rng(4))
+    assert [p.index for p in first] == [-1, -2, -3]
+    assert all(p.probability == 0.0 for p in first)
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(a.rotation_xyzw, b.rotation_xyzw)
+    # a tilted box is not stable on a plane: its base is an edge or a corner
+    assert all(p.base_margin_m <= 1e-9 for p in first)
