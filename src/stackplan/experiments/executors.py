@@ -20,6 +20,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -154,8 +155,12 @@ class PoolExecutor:
             if process.is_alive():
                 process.terminate()
         pool.shutdown(wait=False, cancel_futures=True)
+        # join() can return the moment a dying worker closes its pipe, before it is reaped
+        deadline = time.monotonic() + 5.0
         for process in processes:
-            process.join(timeout=5)
+            process.join(timeout=max(0.0, deadline - time.monotonic()))
+            while process.exitcode is None and time.monotonic() < deadline:
+                time.sleep(0.01)
 
     def map_unordered(self, fn, tasks, *, on_submit=None):
         if self._pool is None:
