@@ -110,7 +110,7 @@ def sweep(
     )
     log.info("%s: %s in %.0f s", name, summary, time.perf_counter() - began)
     records = [r for r in read_results(results) if r.repeat < repeats]
-    write_report(records, args.out / name, title=name, sources=[results])
+    write_report(records, args.out / name, formats=("png",), title=name, sources=[results])
     return records
 
 
