@@ -467,7 +467,8 @@ class StableSearch:
         accepted: list[Child] = []
         rejected: set[str] = set()  # objects that failed the noise check: their other poses
         judged = 0  # are mostly the same placement turned, not worth judging again
-        for index, screened in enumerate(children):
+        tried = 0  # complete releases attempted
+        for screened in children:
             if (
                 len(accepted) >= keep
                 or screened.candidate.object_id in rejected
@@ -475,9 +476,10 @@ class StableSearch:
             ):
                 self.discard(screened)
                 continue
-            if index >= p.search.confirm_limit:
+            if tried >= p.search.confirm_limit:
                 self.discard(screened)
                 continue
+            tried += 1
             child = self.confirm(node, screened, stats) if thorough else screened
             if child is None:
                 continue

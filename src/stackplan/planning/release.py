@@ -175,6 +175,9 @@ class NoiseParams:
     max_speed_m_s : float
         A noisy release that has not settled by the step cap still passes if its fastest point
         moves slower than this (verify's "moving" threshold).
+    max_steps : int
+        Step cap of a noisy release: longer than a normal one, because a stone placed with an
+        error may rock a while before it rests, and verify gives it seconds.
     screen : bool
         Noisy releases are screening releases (see :meth:`TowerSim.release`): the lower
         tower is frozen, which is much cheaper on a tall tower.
@@ -201,11 +204,16 @@ class NoiseParams:
     max_speed_m_s: float = field(
         default=0.005, metadata={"help": "a noisy release still moving slower passes"}
     )
+    max_steps: int = field(
+        default=720, metadata={"help": "step cap of a noisy release (verify waits 1 s + 3 s)"}
+    )
     screen: bool = field(
         default=True, metadata={"help": "noisy releases freeze the lower tower (cheaper)"}
     )
 
     def __post_init__(self) -> None:
+        if self.max_steps < 1:
+            raise ParameterError(f"noise max_steps must be >= 1, got {self.max_steps}")
         if self.trials < 0 or self.judged < 1:
             raise ParameterError(
                 f"noise trials must be >= 0 and judged >= 1, got {self.trials}, {self.judged}"
@@ -513,6 +521,7 @@ class TowerSim:
         *,
         keep: bool,
         screen: bool = False,
+        max_steps: int | None = None,
     ) -> Release:
         """Release ``object_id`` at ``pose`` on ``state`` and judge the tower.
 
@@ -523,9 +532,10 @@ class TowerSim:
         release before the placement is accepted.
 
         With ``keep`` a standing result carries the new :class:`TowerState` (a saved state the
-        caller must :meth:`forget` when done).
+        caller must :meth:`forget` when done). ``max_steps`` overrides the step cap.
         """
         p = self.params
+        step_cap = p.max_steps if max_steps is None else max_steps
         tower_ids = list(state.object_ids)
         frozen: list[str] = []
         hold_steps = p.hold_steps
@@ -549,7 +559,7 @@ class TowerSim:
         reason = "unsettled"
         max_turn = np.radians(p.max_turn_deg)
         max_rock = np.radians(p.max_rock_deg)
-        while steps < p.max_steps:
+        while steps < step_cap:
             world.step(p.check_every)
             steps += p.check_every
             now = world.pose(body)
@@ -672,7 +682,14 @@ class TowerSim:
             error = Rotation.from_rotvec(rng.normal(0.0, np.radians(params.noise_deg), size=3))
             target = Pose.from_rotation(pose.position + offset, error * pose.rotation)
             lifted = self._lift_clear(state, object_id, target, params.penetration_m)
-            result = self.release(state, object_id, lifted, keep=False, screen=params.screen)
+            result = self.release(
+                state,
+                object_id,
+                lifted,
+                keep=False,
+                screen=params.screen,
+                max_steps=params.max_steps,
+            )
             # judged as verify judges: against the noisy target, not the pose lifted clear
             end = result.pose
             drop = max(0.0, float(target.position[2] - end.position[2]))
