@@ -1,24 +1,25 @@
-"""The stability planner: resting-pose candidates, a stability cost, refinement, robustness in
-the loop, and a beam search with lookahead.
+"""The stability planner: resting-pose candidates, a stability cost, robustness in the loop,
+refinement, and a beam search with lookahead. ``docs/planners.md`` describes it and its
+measurements.
 
 One layer of the search (:meth:`StableSearch.expand`) on a partial tower:
 
-1. propose candidates from every remaining object's stable resting poses, yaws and the best
-   target point of the tower's top patch, ranked by the predicted stability cost
-   (:mod:`~stackplan.planning.candidates`);
-2. release the best ``simulated`` of them in physics with the whole tower dynamic
-   (:mod:`~stackplan.planning.release`); a candidate that does not leave the whole tower
-   standing is invalid; the others get their measured stability cost
-   (:mod:`~stackplan.planning.stability`);
-3. refine the best few with the cross-entropy method over yaw and offset
+1. propose candidates from every remaining object's stable resting poses, yaws and target
+   points near the tower's top patch, ranked by the stability cost on terms predicted from the
+   geometry alone (:mod:`~stackplan.planning.candidates`, :mod:`~stackplan.planning.landing`);
+2. release the best ``simulated`` of them in cheap *screening* releases (only the top of the
+   tower dynamic) and score the ones that stand with the measured stability cost
+   (:mod:`~stackplan.planning.release`, :mod:`~stackplan.planning.stability`);
+3. optionally refine the best few with the cross-entropy method over yaw and offset
    (:mod:`~stackplan.planning.refine`);
-4. judge the best, in order, under placement noise; keep those that stand.
+4. in order of cost, *confirm* them in a complete release with the whole tower dynamic (only
+   these count as valid) and, with ``noise.trials``, judge them under placement noise; keep
+   the first ``branch`` that pass, of distinct objects.
 
-The search keeps ``beam_width`` partial towers. Each one's best ``branch`` children (distinct
-objects) compete for the next beam, ranked by the summed cost of their placements, or, with
-``lookahead`` > 0, first by how many further layers a cheap greedy rollout of that depth can
-still place on them (a placement that leaves a good base for the next objects wins). The
-answer is the tallest tower found (fewest cost on ties). With width 1, branch 1 and no
+The search keeps ``beam_width`` partial towers. Each one's children compete for the next beam,
+ranked by the summed cost of their placements, or, with ``lookahead`` > 0, first by how many
+further layers a cheap greedy rollout of that depth can still place on them. The answer is the
+tallest tower found (the lowest summed cost among equals). With width 1, branch 1 and no
 lookahead this is a greedy search.
 """
 

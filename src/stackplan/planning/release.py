@@ -176,8 +176,10 @@ class NoiseParams:
         A noisy release that has not settled by the step cap still passes if its fastest point
         moves slower than this (verify's "moving" threshold).
     max_steps : int
-        Step cap of a noisy release: longer than a normal one, because a stone placed with an
-        error may rock a while before it rests, and verify gives it seconds.
+        Step cap of a noisy release. A longer cap lets a stone placed with an error rock longer
+        before it is judged; measured, 720 instead of 360 let more fragile placements through
+        (mean standing rate under noise 84 % instead of 90 % on the benchmark's 10-rock
+        subsets) at the same mean count.
     screen : bool
         Noisy releases are screening releases (see :meth:`TowerSim.release`): the lower
         tower is frozen, which is much cheaper on a tall tower.
@@ -204,9 +206,7 @@ class NoiseParams:
     max_speed_m_s: float = field(
         default=0.005, metadata={"help": "a noisy release still moving slower passes"}
     )
-    max_steps: int = field(
-        default=720, metadata={"help": "step cap of a noisy release (verify waits 1 s + 3 s)"}
-    )
+    max_steps: int = field(default=360, metadata={"help": "step cap of a noisy release"})
     screen: bool = field(
         default=True, metadata={"help": "noisy releases freeze the lower tower (cheaper)"}
     )
