@@ -5,11 +5,11 @@ same random subsets of one generated objects set and the same seeds, and every p
 by ``stackplan verify``, without and with placement noise. Three sweeps:
 
 * ``planners10``: subsets of 10 rocks (``--sets10`` of them), greedy with 30 samples per object
-  (the issue's time reference), the stability planner (``stable``, noise check in the loop)
-  and its variant without the noise check (``stable-tall``);
+  (the issue's time reference), the default planner (``verified``: the paper's candidates
+  judged by verify's build in the loop) and the stability planner (``stable``);
 * ``planners25``: subsets of 25 rocks (``--sets25``), the same three planners;
-* ``ablation`` (with ``--ablation``): the rungs of the stability planner, each adding one idea,
-  on the first ``--ablation-sets`` subsets of 10.
+* ``ablation`` (with ``--ablation verified|stable``): the rungs of that planner, each adding
+  one idea, on the first ``--ablation-sets`` subsets of 10.
 
 It prints one table (median and mean tower count, verify standing rate without noise and the
 mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
@@ -17,7 +17,8 @@ reports and plots under ``--out`` (default ``docs/planners``). Results files are
 ``--work``; running the same command again resumes (finished runs are skipped).
 
     python benchmarks/planners_bench.py [--objects DIR] [--work DIR] [--sets10 10] [--sets25 3]
-        [--ablation] [--ablation-sets 5] [--trials 10] [--workers 2] [--out docs/planners]
+        [--ablation verified|stable] [--ablation-sets 5] [--trials 10] [--workers 2]
+        [--out docs/planners]
 
 Without ``--objects`` a 40-rock scene is generated (``stackplan rocks``, seed 5) and
 preprocessed into ``WORK/rocks40`` once.
@@ -50,16 +51,23 @@ SCENE_COUNT = 40
 #: The main comparison: the paper's planner at the issue's time reference, and ours.
 MAIN = (
     PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
+    PlannerEntry("verified", "verified", {}),
     PlannerEntry("stable", "stable", {}),
-    PlannerEntry("stable-tall", "stable-tall", {}),
 )
 
 
-def ablation_rungs() -> tuple[PlannerEntry, ...]:
+def ablation_rungs(planner: str) -> tuple[PlannerEntry, ...]:
     """Each rung adds one idea to the one before (see docs/planners.md)."""
-    from stackplan.planning.beam import ABLATION
+    if planner == "verified":
+        from stackplan.planning.verified import ABLATION
 
-    return tuple(PlannerEntry("stable", label, dict(values)) for label, values in ABLATION)
+        return (
+            PlannerEntry("greedy", "0-greedy-10", {}),
+            *(PlannerEntry("verified", label, dict(values)) for label, values in ABLATION),
+        )
+    from stackplan.planning.beam import ABLATION as STABLE_ABLATION
+
+    return tuple(PlannerEntry("stable", label, dict(values)) for label, values in STABLE_ABLATION)
 
 
 def objects_set(args: argparse.Namespace) -> Path:
@@ -119,6 +127,7 @@ def summary_rows(records: list[RunRecord], sweep_name: str) -> list[dict[str, An
     for label in dict.fromkeys(r.planner for r in records):
         runs = [r for r in records if r.planner == label]
         counts = [r.count for r in runs]
+        standing = [int(r.extra.get("standing_count", r.count if r.stands else 0)) for r in runs]
         rates = [r.standing_rate for r in runs if r.standing_rate is not None]
         rows.append(
             {
@@ -128,6 +137,7 @@ def summary_rows(records: list[RunRecord], sweep_name: str) -> list[dict[str, An
                 "runs": len(runs),
                 "median": statistics.median(counts),
                 "mean": statistics.fmean(counts),
+                "standing_median": statistics.median(standing),
                 "stands": sum(r.stands for r in runs) / len(runs),
                 "noisy": statistics.fmean(rates) if rates else float("nan"),
                 "noisy90": sum(rate >= 0.9 for rate in rates) / len(rates) if rates else 0.0,
@@ -140,14 +150,16 @@ def summary_rows(records: list[RunRecord], sweep_name: str) -> list[dict[str, An
 
 def table(rows: list[dict[str, Any]]) -> str:
     header = (
-        "| sweep | planner | objects | runs | median count | mean count | stands (no noise) "
+        "| sweep | planner | objects | runs | median count | mean count "
+        "| median count standing in verify | stands (no noise) "
         "| standing rate, 2 mm / 2 deg (mean) | plans >= 90 % under noise "
         "| planning wall s (mean) | run CPU s (mean) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r['sweep']} | {r['planner']} | {r['objects']} | {r['runs']} | {r['median']:g} "
-        f"| {r['mean']:.2f} | {100 * r['stands']:.0f} % | {100 * r['noisy']:.0f} % "
+        f"| {r['mean']:.2f} | {r['standing_median']:g} | {100 * r['stands']:.0f} % "
+        f"| {100 * r['noisy']:.0f} % "
         f"| {100 * r['noisy90']:.0f} % | {r['wall']:.1f} | {r['cpu']:.1f} |"
         for r in rows
     ]
@@ -161,7 +173,12 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=Path("docs/planners"))
     parser.add_argument("--sets10", type=int, default=10, help="subsets of 10 rocks (0: none)")
     parser.add_argument("--sets25", type=int, default=3, help="subsets of 25 rocks (0: none)")
-    parser.add_argument("--ablation", action="store_true", help="also run the ablation")
+    parser.add_argument(
+        "--ablation",
+        choices=("verified", "stable"),
+        default=None,
+        help="also run the ablation of this planner",
+    )
     parser.add_argument("--ablation-sets", type=int, default=5)
     parser.add_argument("--trials", type=int, default=10, help="noisy verification builds")
     parser.add_argument("--workers", type=int, default=2)
@@ -186,7 +203,7 @@ def main() -> int:
             sweep(
                 "ablation",
                 objects,
-                ablation_rungs(),
+                ablation_rungs(args.ablation),
                 n_objects=10,
                 repeats=args.ablation_sets,
                 args=args,

@@ -49,6 +49,23 @@ def test_a_box_hanging_off_the_edge_fails(box_set, box_stack_plan):
     assert [m.object_id for m in report.failures] == [top.object_id]
 
 
+def test_an_object_beside_the_tower_on_the_ground_is_off_tower(box_set, make_plan):
+    # what a planner whose tower fell while it planned can write: the second "layer" on the
+    # ground next to the first, where it rests undisturbed at its target
+    ids = [obj.id for obj in box_set][:2]
+    steps = [
+        (ids[0], Pose([0.0, 0.0, 0.025], [0.0, 0.0, 0.0, 1.0])),
+        (ids[1], Pose([0.3, 0.0, 0.025], [0.0, 0.0, 0.0, 1.0])),
+    ]
+    plan = make_plan(box_set, steps)
+    report = verify_plan(plan, objects_of(plan, box_set))
+    assert not report.stands
+    base, beside = report.objects
+    assert base.failure is None
+    assert beside.failure == "off tower"
+    assert beside.displacement_mm < 1.0
+
+
 def placed(obj, world_from_mesh: Rotation, xy, *, bottom_z: float = 0.0) -> Pose:
     """The pose that turns ``obj``'s input mesh by ``world_from_mesh``, puts its centre of mass
     over ``xy`` and its lowest point at ``bottom_z`` (object frames are principal frames, so

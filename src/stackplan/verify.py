@@ -13,6 +13,9 @@ build):
 * **raised**: it ended more than ``displacement_mm`` above its target (it came to rest on
   something it should not have);
 * **moving**: at the end it still moves faster than ``speed_mm_s``;
+* **off tower**: it is not the first object, yet at some checkpoint it touched the ground: it
+  lies beside the tower, not on it (a planner whose tower fell while it planned can place the
+  next object on a fallen stone);
 * **inside**: its planned pose lies deeper than ``displacement_mm`` inside the tower or the
   ground, so no robot could put it there (nominal build only).
 
@@ -52,6 +55,7 @@ from stackplan.errors import ParameterError, PlanFileError
 from stackplan.physics.clearance import push_clear
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import Body, SimParams, World
+from stackplan.planning.base import Placement
 from stackplan.planning.planfile import Plan
 
 log = logging.getLogger(__name__)
@@ -270,7 +274,7 @@ def _classify(
 
 
 def _build(
-    plan: Plan,
+    placements: Sequence[Placement],
     objects: Sequence[ObjectDef],
     params: VerifyParams,
     simulation: SimParams,
@@ -292,6 +296,7 @@ def _build(
     shifts: list[float] = []
     bodies: list[Body] = []
     worst = np.zeros((n, 5))  # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
+    grounded = np.zeros(n, dtype=bool)  # an object above the first touched the ground
 
     with World(simulation) as world:
 
@@ -313,9 +318,12 @@ def _build(
                     ],
                 )
                 failed |= _classify(*worst[i, :4], 0.0, params) is not None
+                if i > 0 and not grounded[i] and world.count_contacts(body, world.ground_uid):
+                    grounded[i] = True
+                failed |= grounded[i]
             return failed
 
-        for index, (placement, obj) in enumerate(zip(plan.placements, objects, strict=True)):
+        for index, (placement, obj) in enumerate(zip(placements, objects, strict=True)):
             target = placement.pose
             if errors is not None:
                 offset, turn = errors[index]
@@ -341,7 +349,7 @@ def _build(
             half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
             speed = (np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0
             drop, rise, slide, turn, distance = (float(v) for v in worst[i])
-            planned = plan.placements[i].pose
+            planned = placements[i].pose
             motions.append(
                 ObjectMotion(
                     index=i,
@@ -361,11 +369,27 @@ def _build(
                         "inside"
                         if errors is None and shifts[i] * 1000.0 > params.displacement_mm
                         else _classify(drop, rise, slide, turn, speed if finished else 0.0, params)
+                        or ("off tower" if grounded[i] else None)
                     ),
                 )
             )
         height = max((float(world.aabb(b)[1, 2]) for b in bodies), default=0.0)
     return _Build(motions=tuple(motions), height_m=height)
+
+
+def build_stands(
+    placements: Sequence[Placement],
+    objects: Sequence[ObjectDef],
+    params: VerifyParams,
+    simulation: SimParams,
+    *,
+    errors: Sequence[tuple[np.ndarray, Rotation]] | None = None,
+) -> bool:
+    """Does the tower of ``placements`` stand when built as :func:`verify_plan` builds a plan
+    (nominally, or with the given placement ``errors``)? For planners that judge a partial
+    tower the way the final verification will; stops at the first failure."""
+    build = _build(placements, objects, params, simulation, errors=errors, stop_on_failure=True)
+    return len(build.motions) == len(placements) and all(m.stands for m in build.motions)
 
 
 def placement_errors(
@@ -427,7 +451,7 @@ def verify_plan(
     total = 1 + (params.trials if params.noisy else 0)
     started = time.perf_counter()
 
-    nominal = _build(plan, objects, params, simulation)
+    nominal = _build(plan.placements, objects, params, simulation)
     if progress is not None:
         progress(1, total)
 
@@ -435,7 +459,9 @@ def verify_plan(
     if params.noisy:
         for index, child in enumerate(generator.spawn(params.trials)):
             errors = placement_errors(plan.count, params, child)
-            build = _build(plan, objects, params, simulation, errors=errors, stop_on_failure=True)
+            build = _build(
+                plan.placements, objects, params, simulation, errors=errors, stop_on_failure=True
+            )
             failed = next((m for m in build.motions if not m.stands), None)
             trials.append(
                 TrialResult(

@@ -24,7 +24,7 @@ def test_plan_writes_a_plan_file(box_set, tmp_path, capsys):
     out = tmp_path / "plan.json"
     assert _plan(box_set, out, "--objects", "3", "--samples", "2", "--seed", "4") == 0
     plan = load_plan(out)
-    assert plan.seed == 4 and plan.planner == "greedy"
+    assert plan.seed == 4 and plan.planner == "verified"  # the default planner
     assert len(plan.object_hashes) == 3 and plan.count >= 1
     assert plan.parameters["n_samples"] == 2 and plan.parameters["lambda_steps"] == 60
     assert plan.parameters["beta1"] == 100.0  # untouched parameters keep the paper's values
@@ -67,7 +67,7 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
         (["--objects", "9"], r"n_objects must be between 1 and 5"),
         (["--ids", "box0,rock"], r"no object with id 'rock'"),
         (["--samples", "0"], r"n_samples must be an integer >= 1, got 0"),
-        (["--param", "colour=blue"], r"planner 'greedy': .*'colour'"),
+        (["--param", "colour=blue"], r"planner 'verified': .*colour"),
         (["--param", "nonsense"], r"--param 'nonsense': expected KEY=VALUE"),
         (["--sim-time-step-s", "5"], r"time_step_s must be in \(0, 0.1\], got 5.0"),
     ],

@@ -8,6 +8,7 @@ import pytest
 from stackplan.errors import ParameterError
 from stackplan.geometry.rocks import (
     ROCK_KINDS,
+    RockParams,
     SceneParams,
     make_rock,
     make_scene,
@@ -24,9 +25,27 @@ def test_rocks_are_closed_non_convex_and_sized(kind):
         assert rock.is_watertight and rock.is_winding_consistent and rock.volume > 0
         assert np.max(rock.extents) == pytest.approx(size)
         convexity = rock.volume / rock.convex_hull.volume
-        assert convexity < 0.995, "a rock must have concavities"
+        assert convexity < 0.998, "a rock must have concavities"
+        # broken rock: at least one flat fracture face of 5 % of the surface or more
+        assert rock.facets_area.max() > 0.05 * rock.area
         # stackable stones, not needles: smallest extent at least a fifth of the largest
         assert np.min(rock.extents) > 0.2 * np.max(rock.extents)
+
+
+def test_without_fractures_a_boulder_has_no_flat_face():
+    rng = np.random.default_rng(11)
+    smooth = make_rock(rng, kind="boulder", size_m=0.1, params=RockParams(fractures=0))
+    assert smooth.facets_area.max(initial=0.0) < 0.01 * smooth.area
+
+
+def test_slabs_split_along_two_nearly_parallel_bedding_planes():
+    rng = np.random.default_rng(4)
+    for _ in range(4):
+        slab = make_rock(rng, kind="slab", size_m=0.1, params=RockParams(fractures=0))
+        order = np.argsort(slab.facets_area)[::-1][:2]
+        normals = slab.facets_normal[order]
+        # opposite faces within 2 x 6 degrees of anti-parallel
+        assert normals[0] @ normals[1] < -np.cos(np.radians(12.5))
 
 
 def test_kinds_differ_in_shape():

@@ -380,9 +380,9 @@ FAST_DICT = {"lambda_steps": 120, "valid_max_steps": 480, "cost_steps": 120, "n_
 
 
 def test_same_seed_gives_the_same_plan_and_another_seed_another(box_set):
-    first = run_planner(box_set, parameters=FAST_DICT, seed=7, n_objects=3)
-    again = run_planner(box_set, parameters=FAST_DICT, seed=7, n_objects=3)
-    other = run_planner(box_set, parameters=FAST_DICT, seed=8, n_objects=3)
+    first = run_planner(box_set, planner="greedy", parameters=FAST_DICT, seed=7, n_objects=3)
+    again = run_planner(box_set, planner="greedy", parameters=FAST_DICT, seed=7, n_objects=3)
+    other = run_planner(box_set, planner="greedy", parameters=FAST_DICT, seed=8, n_objects=3)
     assert first.count >= 2
     for a, b in zip(first.placements, again.placements, strict=True):
         assert a.object_id == b.object_id
@@ -394,7 +394,7 @@ def test_same_seed_gives_the_same_plan_and_another_seed_another(box_set):
 
 
 def test_run_planner_fills_every_field(box_set):
-    plan = run_planner(box_set, parameters=FAST_DICT, seed=3, n_objects=4)
+    plan = run_planner(box_set, planner="greedy", parameters=FAST_DICT, seed=3, n_objects=4)
     subset_rng, _ = np.random.default_rng(3).spawn(2)
     drawn = [box_set.objects[int(i)].id for i in subset_rng.choice(5, size=4, replace=False)]
     assert plan.extra["objects_considered"] == drawn  # in the order drawn
@@ -414,7 +414,7 @@ def test_run_planner_fills_every_field(box_set):
 
 
 def test_run_planner_with_given_ids_uses_exactly_those(box_set):
-    plan = run_planner(box_set, parameters=FAST_DICT, object_ids=["box3", "box1"])
+    plan = run_planner(box_set, planner="greedy", parameters=FAST_DICT, object_ids=["box3", "box1"])
     assert plan.extra["objects_considered"] == ["box3", "box1"]
     assert set(plan.object_ids) <= {"box3", "box1"}
 

@@ -24,7 +24,7 @@ FAST = {"lambda_steps": 120, "valid_max_steps": 480, "cost_steps": 120, "n_sampl
 
 @pytest.fixture
 def planned(box_set):
-    return run_planner(box_set, parameters=FAST, seed=1, n_objects=3)
+    return run_planner(box_set, planner="greedy", parameters=FAST, seed=1, n_objects=3)
 
 
 @pytest.fixture

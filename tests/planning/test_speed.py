@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.cli.main import main
 from stackplan.errors import ParameterError
-from stackplan.physics import Pose, World
+from stackplan.physics import Pose, SimParams, World
 from stackplan.planning.api import run_planner
 from stackplan.planning.paper import (
     PaperParams,
@@ -47,6 +47,16 @@ from stackplan.planning.support import SupportPolygon
 FAST = PaperParams(lambda_steps=120, valid_max_steps=480, cost_steps=120)
 
 BOX_ON_GROUND = Pose([0.0, 0.0, 0.025], [0.0, 0.0, 0.0, 1.0])
+
+
+#: The early stop's agreement with the full runs was measured at the old default friction
+#: (0.4 per body, 0.16 per contact); at 0.8 it is not the same test (see docs/performance.md).
+EARLY_FRICTION = 0.4
+EARLY_SIM = SimParams(ground_friction=EARLY_FRICTION)
+
+
+def _gripping(objects, friction: float = EARLY_FRICTION):
+    return tuple(dataclasses.replace(o, friction=friction) for o in objects)
 
 
 def _box_level(obj) -> Level:
@@ -246,10 +256,10 @@ EARLY_PAPER = dataclasses.replace(PaperParams(), early_stop=True)
 
 def test_a_box_on_a_box_is_accepted_early_with_the_full_runs_cost(box_set):
     full = PaperParams()
-    lower, upper = box_set.objects[:2]
+    lower, upper = _gripping(box_set.objects[:2])
     results = {}
     for name, params in (("full", full), ("early", EARLY_PAPER)):
-        with World() as world:
+        with World(EARLY_SIM) as world:
             stack = _stack(world, [_box_level(lower)], params)
             with Candidate(world, upper) as candidate:
                 pose = pose_above(world, stack, candidate.body, Rotation.identity(), params=params)
@@ -333,11 +343,15 @@ def test_a_box_that_falls_off_the_released_tower_costs_infinity_early(box_set):
 
 
 def test_early_stop_picks_the_full_runs_boxes_tower(box_set):
-    full = next_best_pose_search(box_set.objects, rng=np.random.default_rng(0), params=FAST)
+    boxes = _gripping(box_set.objects)
+    full = next_best_pose_search(
+        boxes, rng=np.random.default_rng(0), params=FAST, simulation=EARLY_SIM
+    )
     early = next_best_pose_search(
-        box_set.objects,
+        boxes,
         rng=np.random.default_rng(0),
         params=dataclasses.replace(FAST, early_stop=True, settle_steps=30),
+        simulation=EARLY_SIM,
     )
     assert early.count == full.count == 5
     heights = [p.pose.position[2] for p in early.placements]
@@ -350,11 +364,12 @@ def test_early_stop_agrees_on_every_ground_candidate_of_generated_rocks(rock_set
     rng = np.random.default_rng(1)
     full, early = PaperParams(n_samples=2), dataclasses.replace(EARLY_PAPER, n_samples=2)
     tasks = [
-        ObjectTask((), o, (sample_orientation(rng), sample_orientation(rng))) for o in rock_set
+        ObjectTask((), o, (sample_orientation(rng), sample_orientation(rng)))
+        for o in _gripping(rock_set)
     ]
-    with SerialEvaluator(full) as serial:
+    with SerialEvaluator(full, simulation=EARLY_SIM) as serial:
         expected = serial.evaluate(tasks)
-    with SerialEvaluator(early) as serial:
+    with SerialEvaluator(early, simulation=EARLY_SIM) as serial:
         got = serial.evaluate(tasks)
     pairs = [(a, b) for x, y in zip(expected, got, strict=True) for a, b in zip(x, y, strict=True)]
     assert [bool(a.validity) for a, _ in pairs] == [bool(b.validity) for _, b in pairs]

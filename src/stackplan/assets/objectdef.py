@@ -18,7 +18,10 @@ OBJECT_FORMAT = "stackplan.object"
 MANIFEST_FORMAT = "stackplan.objects"
 FORMAT_VERSION = 1
 
-DEFAULT_FRICTION = 0.4
+#: Lateral friction coefficient of an object. pybullet multiplies the two bodies' coefficients
+#: at a contact, so two stones of 0.8 grip like 0.64, within the 0.6 to 0.7 measured for rock on
+#: rock (0.4 gave 0.16: a box slid on a 9 degree slope).
+DEFAULT_FRICTION = 0.8
 DEFAULT_RESTITUTION = 0.1
 
 

@@ -72,7 +72,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     paper = parser.add_argument_group(
-        "parameters of the paper's planner (--planner greedy); see docs/paper-interpretation.md"
+        "parameters of the paper's planner (--planner greedy, and the candidates of --planner "
+        "verified); see docs/paper-interpretation.md"
     )
     add_dataclass_arguments(paper, PaperParams, exclude=("n_samples",))  # that one is --samples
     add_dataclass_arguments(parser.add_argument_group("simulation"), SimParams, prefix="sim_")

@@ -336,7 +336,11 @@ def execute_run(task: RunTask) -> RunOutcome:
             extra={
                 "verify_failures": [
                     {"object": m.object_id, "failure": m.failure} for m in report.failures
-                ]
+                ],
+                # objects that stand from the bottom up, below the first that fails
+                "standing_count": next(
+                    (m.index for m in report.objects if m.failure is not None), report.count
+                ),
             },
         )
         return RunOutcome(

@@ -2,9 +2,11 @@
 
 A rock is a star-shaped, non-convex closed mesh: an icosphere whose radius varies smoothly with
 direction (random bumps and dents), stretched into an ellipsoid whose axes depend on the kind
-(flat slab, rounded boulder, elongated stone, angular stone) and, for angular stones, cut by
-random planes into flat facets. Star-shaped surfaces stay free of self-intersections under
-these operations, so every rock is watertight and consistently wound.
+(flat slab, rounded boulder, elongated stone, angular stone), then cut by random planes
+into flat fracture faces, as broken rock is: every rock gets a few, slabs are split along two
+nearly parallel bedding planes, angular stones get many. Star-shaped surfaces stay free of
+self-intersections under these operations, so every rock is watertight and consistently
+wound.
 
 A scene places rocks apart on the ground (each lying on its flattest side), optionally on a
 ground slab, and can be turned into a point cloud with sensor-like noise.
@@ -47,7 +49,14 @@ class RockParams:
     bump_amplitude : float
         Largest relative radial change of one bump (0.25 = 25 % of the radius).
     facets : int
-        Number of flat cuts of an angular stone.
+        Number of extra flat cuts of an angular stone.
+    fractures : int
+        Number of flat fracture faces cut into every rock, of any kind. Field stones and
+        quarried rock break along planes; without such faces every rock is a smooth blob that
+        nothing stands on (see ``docs/planners.md``).
+    bedding : bool
+        Cut a slab's two broad sides along nearly parallel bedding planes (tilted up to 6
+        degrees), as sedimentary slabs split.
     """
 
     subdivisions: int = field(default=3, metadata={"help": "icosphere subdivisions per rock"})
@@ -55,13 +64,17 @@ class RockParams:
     bump_amplitude: float = field(
         default=0.3, metadata={"help": "largest relative radial change of a bump"}
     )
-    facets: int = field(default=7, metadata={"help": "flat cuts of an angular stone"})
+    facets: int = field(default=7, metadata={"help": "extra flat cuts of an angular stone"})
+    fractures: int = field(default=3, metadata={"help": "flat fracture faces on every rock"})
+    bedding: bool = field(
+        default=True, metadata={"help": "cut slabs along two nearly parallel bedding planes"}
+    )
 
     def __post_init__(self) -> None:
         if not 1 <= self.subdivisions <= 6:
             raise ParameterError(f"subdivisions must be in 1..6, got {self.subdivisions}")
-        if self.bumps < 0 or self.facets < 0:
-            raise ParameterError("bumps and facets must be non-negative")
+        if self.bumps < 0 or self.facets < 0 or self.fractures < 0:
+            raise ParameterError("bumps, facets and fractures must be non-negative")
         if not 0.0 <= self.bump_amplitude < 0.5:
             raise ParameterError(f"bump_amplitude must be in [0, 0.5), got {self.bump_amplitude}")
 
@@ -112,16 +125,32 @@ def make_rock(
     middle, small = (rng.uniform(*r) for r in _AXES[kind])
     axes = np.array([1.0, middle, small])
     points = directions * radius[:, None] * axes
-    if kind == "angular":
-        # flat facets: project every vertex beyond a random plane back onto it along its ray
-        for _ in range(params.facets):
-            normal = rng.normal(size=3)
-            normal /= np.linalg.norm(normal)
-            support = float(np.max(points @ normal))
-            offset = support * rng.uniform(0.72, 0.9)
-            along = points @ normal
-            beyond = along > offset
-            points[beyond] *= (offset / along[beyond])[:, None]
+    cuts: list[tuple[np.ndarray, float]] = []  # (unit normal, fraction of the support)
+    if kind == "slab" and params.bedding:
+        for side in (1.0, -1.0):
+            tilt = np.deg2rad(rng.uniform(0.0, 6.0))
+            heading = rng.uniform(0.0, 2.0 * np.pi)
+            normal = np.array(
+                [
+                    np.sin(tilt) * np.cos(heading),
+                    np.sin(tilt) * np.sin(heading),
+                    side * np.cos(tilt),
+                ]
+            )
+            cuts.append((normal, rng.uniform(0.72, 0.88)))
+    extra = params.facets if kind == "angular" else 0
+    for index in range(params.fractures + extra):
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        deep = index < params.fractures  # fractures cut deeper than an angular stone's facets
+        cuts.append((normal, rng.uniform(0.66, 0.88) if deep else rng.uniform(0.72, 0.9)))
+    for normal, fraction in cuts:
+        # a flat face: project every vertex beyond the plane back onto it along its ray
+        # (the surface is star-shaped about the origin, so it stays free of self-intersections)
+        along = points @ normal
+        offset = float(np.max(along)) * fraction
+        beyond = along > offset
+        points[beyond] *= (offset / along[beyond])[:, None]
     rock = trimesh.Trimesh(points, sphere.faces, process=True)
     extent = float(np.max(rock.extents))
     rock.apply_scale(size_m / extent)

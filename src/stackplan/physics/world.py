@@ -40,7 +40,8 @@ class SimParams:
     solver_iterations : int
         Constraint solver iterations per step (pybullet's default is 50).
     ground_friction, ground_restitution : float
-        Contact parameters of the ground plane.
+        Contact parameters of the ground plane (the engine multiplies the friction with the
+        object's, so 0.8 on 0.8 grips like 0.64, as rock on rock).
     collision_margin_m : float
         Bullet's collision margin of every object's convex shapes. Bullet inflates each convex
         shape by its margin (pybullet's default is 1 mm), so two resting meshes float
@@ -54,7 +55,7 @@ class SimParams:
     gravity_m_s2: float = 9.81
     time_step_s: float = 1.0 / 240.0
     solver_iterations: int = 50
-    ground_friction: float = 0.4
+    ground_friction: float = 0.8
     ground_restitution: float = 0.1
     collision_margin_m: float = 0.0
     polyhedral_contacts: bool = False

@@ -39,6 +39,7 @@ from stackplan.planning.parallel import (
     SerialEvaluator,
     make_evaluator,
 )
+from stackplan.planning.polygons import chebyshev_centre
 from stackplan.planning.registry import register_planner
 from stackplan.planning.stack import Candidate, Level, Stack, SupportMode, ground_support
 from stackplan.planning.support import SupportPolygon
@@ -604,6 +605,7 @@ def evaluate_object(
     simulation: SimParams | None = None,
     world: World | None = None,
     on_trial: Callable[[Trial], None] | None = None,
+    offsets: Sequence[tuple[float, float]] | None = None,
 ) -> list[Trial]:
     """All candidates of one object on one stack: the paper's inner loop over samples.
 
@@ -616,12 +618,20 @@ def evaluate_object(
     (an empty world, nothing random), so objects can be evaluated in any order or in parallel
     with the same outcome. The engine keeps bookkeeping that a restored state does not undo
     (the order of its contact manifolds), which is why every object starts from an empty world.
-    ``on_trial`` is called after each candidate (for progress displays).
+    ``on_trial`` is called after each candidate (for progress displays). ``offsets`` (not the
+    paper) moves each orientation's drop point off the centroid of the stack's polygon of
+    support, in units of the radius of the largest circle inside it.
     """
     if world is None:
         with World(simulation) as fresh:
             return evaluate_object(
-                levels, obj, rotations, params=params, world=fresh, on_trial=on_trial
+                levels,
+                obj,
+                rotations,
+                params=params,
+                world=fresh,
+                on_trial=on_trial,
+                offsets=offsets,
             )
     world.reset()
     trials = []
@@ -631,9 +641,19 @@ def evaluate_object(
         ground=ground_support(params.ground_half_width_m),
         support_mode=params.stack_support,
     )
+    if offsets is not None and len(offsets) != len(rotations):
+        raise ParameterError(f"{len(offsets)} offsets given for {len(rotations)} orientations")
+    radius = 0.0
+    if offsets is not None:
+        _, radius = chebyshev_centre(stack.support.vertices_xy)
     with Candidate(world, obj) as candidate, world.checkpoint() as restore:
         for sample, rotation in enumerate(rotations):
             pose = pose_above(world, stack, candidate.body, rotation, params=params)
+            if offsets is not None:
+                dx, dy = offsets[sample]
+                pose = Pose.from_rotation(
+                    pose.position + np.array([dx * radius, dy * radius, 0.0]), rotation
+                )
             validity = valid_pose(world, stack, candidate.body, pose, params=params)
             cost = cost_pose(world, stack, candidate, pose, params=params) if validity else None
             restore()

@@ -63,11 +63,16 @@ class ObjectTask:
         The object under test.
     rotations : tuple of scipy Rotation
         The orientations to try, in sample order (drawn by the caller).
+    offsets : tuple of (x, y) or None
+        Per orientation, where to drop it relative to the paper's point (the centroid of the
+        stack's polygon of support), in units of the radius of the largest circle inside that
+        polygon; None drops every one at the paper's point.
     """
 
     levels: tuple[Level, ...]
     obj: ObjectDef
     rotations: tuple[Rotation, ...]
+    offsets: tuple[tuple[float, float], ...] | None = None
 
 
 class ObjectEvaluator(Protocol):
@@ -98,7 +103,13 @@ def _evaluate(task: ObjectTask, world: World, params: PaperParams, on_trial=None
     from stackplan.planning.paper import evaluate_object
 
     return evaluate_object(
-        task.levels, task.obj, task.rotations, params=params, world=world, on_trial=on_trial
+        task.levels,
+        task.obj,
+        task.rotations,
+        params=params,
+        world=world,
+        on_trial=on_trial,
+        offsets=task.offsets,
     )
 
 

@@ -13,7 +13,7 @@ PlannerFactory = Callable[..., Planner]
 _FACTORIES: dict[str, PlannerFactory] = {}
 
 #: The planner used when none is named (``stackplan plan``, ``demo``, ``experiment``).
-DEFAULT_PLANNER = "greedy"
+DEFAULT_PLANNER = "verified"
 
 
 def register_planner(name: str, factory: PlannerFactory) -> None:
@@ -29,7 +29,8 @@ def register_planner(name: str, factory: PlannerFactory) -> None:
 def _load_builtin() -> None:
     # importing the planner modules registers them
     import stackplan.planning.beam
-    import stackplan.planning.paper  # noqa: F401
+    import stackplan.planning.paper
+    import stackplan.planning.verified  # noqa: F401
 
 
 def planner_names() -> tuple[str, ...]:

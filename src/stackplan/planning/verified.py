@@ -1,0 +1,514 @@
+"""The ``verified`` planner: the paper's candidate search, with the judge in the loop.
+
+The paper's greedy search (:mod:`~stackplan.planning.paper`) places, at every layer, the one
+candidate of least cost, even when the tower it tested against was frozen and the tower as a
+robot builds it would fall. This planner keeps the paper's candidate generation and cost, and
+changes what counts as valid and what happens when the best candidate is not:
+
+1. **Candidates.** Every remaining object is tried in ``n_samples`` random orientations (the
+   paper's samples) and in its ``resting_poses`` most probable resting poses on a plane, each
+   at ``resting_yaws`` yaws (:mod:`~stackplan.planning.resting`): a flat face down, so a stone
+   with a fracture face can land on it. Each is dropped onto the tower and scored exactly as
+   the paper does (:func:`~stackplan.planning.paper.valid_pose`,
+   :func:`~stackplan.planning.paper.cost_pose`).
+2. **Order.** The valid candidates are ranked by the logarithm of the paper's cost plus
+   ``size_weight`` times the share of the remaining objects larger (by volume) than the
+   candidate's object (large stones low; 0 is the paper's ranking, a large weight places the
+   largest object that has a valid candidate).
+3. **The whole tower, as a robot builds it.** In that order, up to ``checks`` candidates are
+   built into the tower the way ``stackplan verify`` builds a plan (every object dynamic,
+   placed one at a time at its planned pose and left to settle, then the hold): the first whose
+   tower stands, and with ``noise_trials`` also stands in at least ``min_standing`` of that many
+   builds under verify's placement errors (``noise_mm``, ``noise_deg``, drawn from the
+   planner's generator), is placed.
+4. **Depth first.** When no candidate of a layer stands, the placement below is undone and the
+   next standing candidate of that layer (another object) is placed instead, at most
+   ``backtracks`` times; the plan is the tallest tower found.
+
+The nominal check is verify's own nominal build of the plan so far, so a plan of this planner
+stands in ``stackplan verify`` by construction (same objects, same simulation); the noise check
+makes it stand under placement errors too, at the price of the fragile placements a frozen
+tower accepts. ``docs/planners.md`` has the measurements.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from stackplan.assets.objectdef import ObjectDef
+from stackplan.errors import ParameterError
+from stackplan.physics.world import SimParams
+from stackplan.planning.base import (
+    LayerRecord,
+    Placement,
+    PlanResult,
+    ProgressCallback,
+    ProgressEvent,
+    Status,
+)
+from stackplan.planning.paper import PaperParams, Trial, _placement, sample_orientation
+from stackplan.planning.parallel import ObjectEvaluator, ObjectTask, make_evaluator
+from stackplan.planning.registry import register_planner
+from stackplan.planning.resting import RestingParams, resting_poses, top_patch
+from stackplan.planning.stability import StabilityWeights, order_share, top_quality
+from stackplan.planning.stack import Level
+
+
+@dataclass(frozen=True)
+class CheckParams:
+    """What the ``verified`` planner adds to the paper's parameters.
+
+    Attributes
+    ----------
+    resting_poses : int
+        Most probable resting poses per object tried at every layer, besides the random
+        samples (0: the paper's random orientations only).
+    resting_yaws : int
+        Yaws per resting pose (evenly spaced from a random phase).
+    size_weight : float
+        Weight of the large-stones-low term added to the paper's cost when ranking.
+    top_weight : float
+        Weight of ``1 - q`` in the ranking, ``q`` in [0, 1] the quality of the top the
+        candidate leaves for the next object (the radius of the largest circle inside its
+        flattest, widest top patch over 3 cm, times ``1 - tilt / 10 degrees``).
+    checks : int
+        Candidates at most built into the whole tower per layer, best ranked first.
+    noise_trials : int
+        Noisy builds of the tower per checked candidate (0: the nominal build only).
+    noise_mm, noise_deg : float
+        Placement errors of the noisy builds, as ``stackplan verify --noise-mm --noise-deg``;
+        the defaults (2.5 mm, 2.5 degrees) are a quarter above the 2 mm / 2 degrees the
+        benchmark verifies with: a candidate picked because it passed a few noisy builds has
+        passed them partly by luck, and the margin pays for that.
+    min_standing : float
+        Share of the noisy builds that must stand.
+    settle_s, hold_s : float
+        Verify's settling time after each object and hold after the last, seconds.
+    offset_radius : float
+        Each resting-pose drop on a tower goes to a random point within this share of the
+        radius of the largest circle inside the top's polygon of support, around the paper's
+        drop point (its centroid), not always to the centroid: the flat spot of a stone's top
+        is seldom over the centre of its footprint.
+    backtracks : int
+        When no candidate of a layer stands, the placement below is undone and the next
+        standing candidate of that layer (another object) placed instead, at most this many
+        times per search; the tallest tower found is the plan. 0 is a greedy search.
+    """
+
+    resting_poses: int = field(default=4, metadata={"help": "resting poses tried per object"})
+    resting_yaws: int = field(default=2, metadata={"help": "yaws per resting pose"})
+    size_weight: float = field(
+        default=0.0, metadata={"help": "weight of the large-stones-low term in the ranking"}
+    )
+    top_weight: float = field(
+        default=0.0, metadata={"help": "weight of the new top's quality in the ranking"}
+    )
+    checks: int = field(default=8, metadata={"help": "candidates built into the tower per layer"})
+    noise_trials: int = field(default=4, metadata={"help": "noisy builds per checked candidate"})
+    noise_mm: float = field(default=2.5, metadata={"help": "std of the x, y placement error"})
+    noise_deg: float = field(default=2.5, metadata={"help": "std of the rotation error"})
+    min_standing: float = field(
+        default=1.0, metadata={"help": "share of the noisy builds that must stand"}
+    )
+    settle_s: float = field(default=1.0, metadata={"help": "settling time after each object"})
+    hold_s: float = field(default=3.0, metadata={"help": "hold after the last object"})
+    offset_radius: float = field(
+        default=0.5,
+        metadata={"help": "resting drops spread over this share of the top's inner radius"},
+    )
+    backtracks: int = field(
+        default=4, metadata={"help": "dead ends undone, trying the layer below again"}
+    )
+
+    def __post_init__(self) -> None:
+        for name in (
+            "resting_poses",
+            "resting_yaws",
+            "checks",
+            "noise_trials",
+            "backtracks",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ParameterError(f"{name} must be an integer >= 0, got {value!r}")
+        if self.checks < 1:
+            raise ParameterError(f"checks must be at least 1, got {self.checks}")
+        if self.resting_poses and not self.resting_yaws:
+            raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
+        for name in ("size_weight", "top_weight", "noise_mm", "noise_deg", "offset_radius"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ParameterError(f"{name} must be >= 0, got {value!r}")
+        for name in ("settle_s", "hold_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be positive, got {value!r}")
+        if not 0.0 <= self.min_standing <= 1.0:
+            raise ParameterError(f"min_standing must be in [0, 1], got {self.min_standing!r}")
+
+
+@dataclass(frozen=True)
+class _Ranked:
+    rank: float
+    order: int
+    index: int  # into the remaining objects
+    trial: Trial
+
+
+@dataclass
+class _Frame:
+    """One layer's ranked candidates on one partial tower, and how far they were checked."""
+
+    remaining: list[ObjectDef]
+    ranked: list[_Ranked]
+    candidates: int
+    outcomes: dict[str, int]
+    seconds: float
+    position: int = 0  # next candidate in ``ranked`` to look at
+    checked: int = 0  # towers built so far
+    dead_ends: set[str] = field(default_factory=set)  # objects placed here that led nowhere
+
+
+def resting_rotations(
+    obj: ObjectDef, params: CheckParams, resting: RestingParams | None = None
+) -> list[Rotation]:
+    """The object's most probable resting orientations on a plane (object frame to world),
+    ``params.resting_poses`` of them, yaw not yet applied."""
+    if not params.resting_poses:
+        return []
+    poses = resting_poses(obj.load_mesh(), params=resting or RestingParams(), name=obj.id)
+    return [Rotation.from_quat(p.rotation_xyzw) for p in poses[: params.resting_poses]]
+
+
+class VerifiedSearch:
+    """One search of the ``verified`` planner (see the module docstring)."""
+
+    def __init__(
+        self,
+        objects: Sequence[ObjectDef],
+        *,
+        paper: PaperParams,
+        check: CheckParams,
+        simulation: SimParams,
+        rng: np.random.Generator,
+        evaluator: ObjectEvaluator,
+        progress: ProgressCallback | None = None,
+    ) -> None:
+        from stackplan.verify import VerifyParams
+
+        self.objects = list(objects)
+        self.paper, self.check, self.simulation = paper, check, simulation
+        self.rng, self.evaluator, self.progress = rng, evaluator, progress
+        self.resting = {obj.id: resting_rotations(obj, check) for obj in objects}
+        self.hulls: dict[str, np.ndarray] = {}
+        self.nominal = VerifyParams(settle_s=check.settle_s, hold_s=check.hold_s)
+        self.noisy = dataclasses.replace(
+            self.nominal,
+            noise_mm=check.noise_mm,
+            noise_deg=check.noise_deg,
+            trials=max(1, check.noise_trials),
+        )
+
+    def task(self, levels: Sequence[Level], obj: ObjectDef) -> ObjectTask:
+        """The candidates of ``obj`` on ``levels`` at one layer: random samples dropped at
+        the paper's point, then resting poses at evenly spaced yaws, each dropped at a random
+        point near it (on a tower)."""
+        drawn = [
+            sample_orientation(self.rng, self.paper.orientation)
+            for _ in range(self.paper.n_samples)
+        ]
+        offsets = [(0.0, 0.0)] * len(drawn)
+        yaws = self.check.resting_yaws
+        for rest in self.resting[obj.id]:
+            phase = float(self.rng.uniform(0.0, 2.0 * np.pi))
+            for k in range(yaws):
+                turn = Rotation.from_euler("z", phase + 2.0 * np.pi * k / yaws)
+                drawn.append(turn * rest)
+                angle = self.rng.uniform(0.0, 2.0 * np.pi)
+                reach = self.check.offset_radius * np.sqrt(self.rng.uniform())
+                offsets.append((float(reach * np.cos(angle)), float(reach * np.sin(angle))))
+        spread = bool(levels) and self.check.offset_radius > 0
+        return ObjectTask(tuple(levels), obj, tuple(drawn), tuple(offsets) if spread else None)
+
+    def stands(self, placements: Sequence[Placement], objects: Sequence[ObjectDef]) -> bool:
+        """Does the tower ``placements`` stand when built as verify builds it, nominally and
+        (with ``noise_trials``) under placement noise?"""
+        from stackplan.verify import build_stands, placement_errors
+
+        if not build_stands(placements, objects, self.nominal, self.simulation):
+            return False
+        trials = self.check.noise_trials
+        if not trials:
+            return True
+        allowed = math.floor(trials * (1.0 - self.check.min_standing) + 1e-9)
+        failures = 0
+        for child in self.rng.spawn(trials):
+            errors = placement_errors(len(placements), self.noisy, child)
+            if not build_stands(placements, objects, self.noisy, self.simulation, errors=errors):
+                failures += 1
+                if failures > allowed:
+                    return False
+        return True
+
+    def evaluate(
+        self, levels: Sequence[Level], remaining: Sequence[ObjectDef], layer: int
+    ) -> _Frame:
+        """Every candidate of every remaining object on ``levels``, ranked (one layer's
+        physics)."""
+        began = time.perf_counter()
+        tasks = [self.task(levels, obj) for obj in remaining]
+        total = sum(len(t.rotations) for t in tasks)
+        tried = 0
+
+        def report(_index: int, _trial: Trial) -> None:
+            nonlocal tried
+            tried += 1
+            if self.progress is not None:
+                self.progress(
+                    ProgressEvent(
+                        layer=layer,
+                        candidates_tried=tried,
+                        candidates_total=total,
+                        best_cost=None,
+                        placed=layer,
+                    )
+                )
+
+        results = self.evaluator.evaluate(tasks, on_trial=report)
+        outcomes: dict[str, int] = {}
+        for trials in results:
+            for trial in trials:
+                kind = "random" if trial.sample < self.paper.n_samples else "resting"
+                key = f"{kind}: {trial.validity.reason}"
+                outcomes[key] = outcomes.get(key, 0) + 1
+        return _Frame(
+            remaining=list(remaining),
+            ranked=self.rank(remaining, results),
+            candidates=total,
+            outcomes=dict(sorted(outcomes.items())),
+            seconds=time.perf_counter() - began,
+        )
+
+    def next_standing(
+        self, frame: _Frame, placements: Sequence[Placement], placed: Sequence[ObjectDef]
+    ) -> _Ranked | None:
+        """The frame's next candidate (in rank order, within its ``checks``) whose tower
+        stands, skipping objects that led to a dead end from this frame."""
+        layer = len(placements)
+        while frame.position < len(frame.ranked) and frame.checked < self.check.checks:
+            item = frame.ranked[frame.position]
+            frame.position += 1
+            obj = frame.remaining[item.index]
+            if obj.id in frame.dead_ends:
+                continue
+            frame.checked += 1
+            placement = _placement(obj, item.trial, layer)
+            if self.stands([*placements, placement], [*placed, obj]):
+                return item
+        return None
+
+    def run(self) -> PlanResult:
+        """Depth-first: place the best standing candidate of each layer; when a layer has
+        none, undo the layer below and take its next standing candidate instead, at most
+        ``backtracks`` times. The answer is the tallest tower found (the first of equals)."""
+        start = time.perf_counter()
+        placements: list[Placement] = []
+        placed: list[ObjectDef] = []
+        levels: list[Level] = []
+        frames: list[_Frame] = []
+        trace: list[LayerRecord] = []
+        best: tuple[Placement, ...] = ()
+        backtracks = self.check.backtracks
+        limit = self.paper.max_layers
+        status = Status.NO_VALID_CANDIDATE
+        while True:
+            layer = len(placements)
+            used = {obj.id for obj in placed}
+            remaining = [obj for obj in self.objects if obj.id not in used]
+            if not remaining:
+                status = Status.ALL_PLACED
+                break
+            if limit is not None and layer >= limit:
+                status = Status.LIMIT_REACHED
+                break
+            began = time.perf_counter()
+            fresh = layer == len(frames)
+            if fresh:
+                frames.append(self.evaluate(levels, remaining, layer))
+            frame = frames[-1]
+            checks_before = frame.checked
+            chosen = self.next_standing(frame, placements, placed)
+            trace.append(
+                LayerRecord(
+                    layer=layer,
+                    candidates=frame.candidates if fresh else 0,
+                    valid=len(frame.ranked),
+                    best_cost=None if chosen is None else chosen.trial.cost.cost,
+                    chosen=None if chosen is None else frame.remaining[chosen.index].id,
+                    seconds=time.perf_counter() - began,
+                    extra={
+                        "revisit": not fresh,
+                        "checked": frame.checked - checks_before,
+                        "rank": None if chosen is None else chosen.rank,
+                        "outcomes": frame.outcomes if fresh else {},
+                        "evaluate_seconds": frame.seconds if fresh else 0.0,
+                    },
+                )
+            )
+            if chosen is not None:
+                obj = frame.remaining[chosen.index]
+                cost = chosen.trial.cost
+                placement = _placement(obj, chosen.trial, layer)
+                placement = dataclasses.replace(
+                    placement,
+                    extra={**placement.extra, "rank": chosen.rank, "checked": frame.checked},
+                )
+                placements.append(placement)
+                placed.append(obj)
+                levels.append(Level(obj=obj, pose=placement.pose, support=cost.support))
+                if len(placements) > len(best):
+                    best = tuple(placements)
+                continue
+            # a dead end: nothing stands on this tower
+            frames.pop()
+            if not placements or backtracks <= 0:
+                break
+            backtracks -= 1
+            frames[-1].dead_ends.add(placed[-1].id)
+            placements.pop()
+            placed.pop()
+            levels.pop()
+        if status is not Status.NO_VALID_CANDIDATE:
+            best = tuple(placements)
+        return PlanResult(
+            placements=best,
+            status=status,
+            trace=tuple(trace),
+            planning_seconds=time.perf_counter() - start,
+        )
+
+    def top_quality(self, obj: ObjectDef, rotation: Rotation) -> float:
+        """How good a base ``obj`` at ``rotation`` makes for the next object, in [0, 1]: the
+        radius of the largest circle inside its flattest, widest top patch over 3 cm, times
+        ``1 - tilt / 10 degrees`` (:func:`~stackplan.planning.stability.top_quality`)."""
+        if obj.id not in self.hulls:
+            self.hulls[obj.id] = np.asarray(obj.load_mesh().convex_hull.vertices)
+        patch = top_patch(rotation.apply(self.hulls[obj.id]))
+        return top_quality(patch, StabilityWeights())
+
+    def rank(
+        self, remaining: Sequence[ObjectDef], results: Sequence[Sequence[Trial]]
+    ) -> list[_Ranked]:
+        """Valid candidates of finite cost, best first (ties keep the loop's order)."""
+        volumes = [obj.volume_m3 for obj in remaining]
+        ranked: list[_Ranked] = []
+        for index, trials in enumerate(results):
+            others = volumes[:index] + volumes[index + 1 :]
+            size = self.check.size_weight * order_share(volumes[index], others)
+            for trial in trials:
+                if trial.validity and trial.cost is not None and math.isfinite(trial.cost.cost):
+                    rank = math.log(max(trial.cost.cost, 1e-300)) + size
+                    if self.check.top_weight:
+                        rank += self.check.top_weight * (
+                            1.0 - self.top_quality(remaining[index], trial.cost.pose.rotation)
+                        )
+                    ranked.append(_Ranked(rank, len(ranked), index, trial))
+        ranked.sort(key=lambda r: (r.rank, r.order))
+        return ranked
+
+
+class VerifiedPlanner:
+    """The ``verified`` planner behind the :class:`~stackplan.planning.base.Planner`
+    interface."""
+
+    name = "verified"
+
+    def __init__(
+        self,
+        paper: PaperParams | None = None,
+        check: CheckParams | None = None,
+        *,
+        simulation: SimParams | None = None,
+    ) -> None:
+        self.paper = paper or PaperParams()
+        self.check = check or CheckParams()
+        self.simulation = simulation or SimParams()
+
+    def parameters(self) -> dict[str, Any]:
+        return {**self.paper.to_dict(), **asdict(self.check)}
+
+    def plan(
+        self,
+        objects: Sequence[ObjectDef],
+        *,
+        rng: np.random.Generator,
+        progress: ProgressCallback | None = None,
+    ) -> PlanResult:
+        with make_evaluator(self.paper, simulation=self.simulation) as evaluator:
+            search = VerifiedSearch(
+                objects,
+                paper=self.paper,
+                check=self.check,
+                simulation=self.simulation,
+                rng=rng,
+                evaluator=evaluator,
+                progress=progress,
+            )
+            return search.run()
+
+
+_PAPER_FIELDS = {f.name for f in dataclasses.fields(PaperParams)}
+_CHECK_FIELDS = {f.name for f in dataclasses.fields(CheckParams)}
+
+
+def _make_verified(*, simulation: SimParams | None = None, **parameters: Any) -> VerifiedPlanner:
+    unknown = set(parameters) - _PAPER_FIELDS - _CHECK_FIELDS
+    if unknown:
+        raise TypeError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+    # the early stop halves the physics of every candidate; its rare wrong verdicts cost
+    # nothing here, because the tower check judges whatever would be placed
+    paper = PaperParams(
+        **{"early_stop": True, **{k: v for k, v in parameters.items() if k in _PAPER_FIELDS}}
+    )
+    check = CheckParams(**{k: v for k, v in parameters.items() if k in _CHECK_FIELDS})
+    return VerifiedPlanner(paper, check, simulation=simulation)
+
+
+register_planner("verified", _make_verified)
+
+#: The rungs of the ablation (``benchmarks/planners_bench.py --ablation verified``), each adding
+#: one idea to the one before; the last but one is the default ``verified`` planner.
+ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
+    # the paper's candidates and ranking; place the best whose tower stands as verify builds it
+    (
+        "1-tower-check",
+        {
+            "resting_poses": 0,
+            "offset_radius": 0.0,
+            "noise_trials": 0,
+            "early_stop": False,
+            "backtracks": 0,
+        },
+    ),
+    # + resting poses (a flat face down) besides the random orientations
+    (
+        "2-resting",
+        {"offset_radius": 0.0, "noise_trials": 0, "early_stop": False, "backtracks": 0},
+    ),
+    # + resting drops spread over the top, not only at its centroid
+    ("3-offsets", {"noise_trials": 0, "early_stop": False, "backtracks": 0}),
+    # + the tower must also stand in noisy builds
+    ("4-noise", {"early_stop": False, "backtracks": 0}),
+    # + the early stop of every candidate's simulations
+    ("5-early-stop", {"backtracks": 0}),
+    # + depth-first search: a dead end undoes the layer below (the default planner)
+    ("6-backtrack", {}),
+)

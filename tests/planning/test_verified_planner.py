@@ -1,0 +1,132 @@
+"""The ``verified`` planner: the paper's candidates, judged by verify's build in the loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from stackplan.errors import ParameterError
+from stackplan.physics import SimParams
+from stackplan.planning.api import run_planner
+from stackplan.planning.planfile import resolve_plan_objects
+from stackplan.planning.registry import make_planner
+from stackplan.verify import VerifyParams, build_stands, placement_errors, verify_plan
+
+#: Short settling windows (the paper's logic), few samples: whole searches in seconds.
+QUICK = {
+    "lambda_steps": 120,
+    "valid_max_steps": 480,
+    "cost_steps": 120,
+    "n_samples": 3,
+    "resting_poses": 2,
+    "resting_yaws": 1,
+}
+
+
+@pytest.fixture
+def shrinking_boxes(make_set):
+    """Four boxes of decreasing size, listed out of order."""
+    sizes = {"b2": 0.12, "b0": 0.2, "b3": 0.08, "b1": 0.16}
+    return make_set({k: trimesh.creation.box([v, 0.9 * v, 0.04]) for k, v in sizes.items()})
+
+
+def test_registered_with_the_paper_and_its_own_parameters_checked():
+    planner = make_planner("verified", {"n_samples": 7, "checks": 3, "noise_trials": 0})
+    assert planner.paper.n_samples == 7 and planner.check.checks == 3
+    parameters = planner.parameters()
+    assert parameters["n_samples"] == 7 and parameters["noise_trials"] == 0
+    with pytest.raises(ParameterError, match=r"unknown parameter.*bogus"):
+        make_planner("verified", {"bogus": 1})
+    with pytest.raises(ParameterError, match="checks must be at least 1"):
+        make_planner("verified", {"checks": 0})
+    with pytest.raises(ParameterError, match="min_standing must be in"):
+        make_planner("verified", {"min_standing": 1.5})
+
+
+def test_boxes_of_decreasing_size_stack_largest_first(shrinking_boxes):
+    plan = run_planner(shrinking_boxes, planner="verified", parameters=QUICK, seed=0)
+    assert plan.object_ids == ("b0", "b1", "b2", "b3")
+    assert plan.status.value == "all_placed"
+    # the resting poses put every box flat: the tower is four thicknesses tall
+    assert plan.height_m == pytest.approx(0.16, abs=3e-3)
+    report = verify_plan(
+        plan,
+        resolve_plan_objects(plan, shrinking_boxes),
+        VerifyParams(noise_mm=2.0, noise_deg=2.0, trials=5),
+        rng=0,
+    )
+    assert report.stands and report.standing_rate == 1.0
+
+
+def test_a_plan_stands_in_verify_by_construction(rock_set):
+    plan = run_planner(rock_set, planner="verified", parameters=QUICK, seed=3)
+    assert plan.count >= 1
+    report = verify_plan(plan, resolve_plan_objects(plan, rock_set))
+    assert report.stands
+    for step in plan.placements:
+        assert step.extra["checked"] >= 1
+
+
+def test_same_seed_same_plan(shrinking_boxes):
+    a = run_planner(shrinking_boxes, planner="verified", parameters=QUICK, seed=4)
+    b = run_planner(shrinking_boxes, planner="verified", parameters=QUICK, seed=4)
+    assert a.object_ids == b.object_ids and a.count >= 2
+    for x, y in zip(a.placements, b.placements, strict=True):
+        np.testing.assert_array_equal(x.pose.position, y.pose.position)
+        np.testing.assert_array_equal(x.pose.quaternion_xyzw, y.pose.quaternion_xyzw)
+        assert x.cost == y.cost
+
+
+def test_nothing_is_placed_that_the_tower_check_refuses(shrinking_boxes, monkeypatch):
+    import stackplan.verify
+
+    calls = []
+
+    def refuse(placements, *args, **kwargs):
+        calls.append(len(placements))
+        return False
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", refuse)
+    plan = run_planner(
+        shrinking_boxes, planner="verified", parameters={**QUICK, "checks": 3}, seed=0
+    )
+    assert plan.count == 0 and plan.status.value == "no_valid_candidate"
+    assert calls == [1, 1, 1]  # the three best candidates of the first layer, then it gives up
+    assert plan.trace[0].extra["checked"] == 3
+
+
+def test_a_dead_end_is_undone_and_the_layer_below_tries_another_object(
+    shrinking_boxes, monkeypatch
+):
+    import stackplan.verify
+
+    real = stackplan.verify.build_stands
+
+    def nothing_on_b0(placements, *args, **kwargs):
+        # pretend no tower with the largest box at its base can carry anything
+        if len(placements) >= 2 and placements[0].object_id == "b0":
+            return False
+        return real(placements, *args, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", nothing_on_b0)
+    greedy = run_planner(
+        shrinking_boxes, planner="verified", parameters={**QUICK, "backtracks": 0}, seed=0
+    )
+    assert greedy.object_ids == ("b0",)
+    searched = run_planner(shrinking_boxes, planner="verified", parameters=QUICK, seed=0)
+    assert searched.object_ids[0] != "b0" and searched.count >= 2
+    revisits = [r for r in searched.trace if r.extra["revisit"]]
+    assert revisits and revisits[0].layer == 0
+
+
+def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan):
+    boxes = list(box_set)
+    centred = box_stack_plan([0.0, 0.0, 0.0])
+    hanging = box_stack_plan([0.0, 0.0, 0.07])
+    params, sim = VerifyParams(), SimParams()
+    assert build_stands(centred.placements, boxes[:3], params, sim)
+    assert not build_stands(hanging.placements, boxes[:3], params, sim)
+    noisy = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=1)
+    errors = placement_errors(3, noisy, np.random.default_rng(0))
+    assert build_stands(centred.placements, boxes[:3], noisy, sim, errors=errors)
