@@ -6,8 +6,9 @@ by ``stackplan verify``, without and with placement noise. Three sweeps:
 
 * ``planners10``: subsets of 10 rocks (``--sets10`` of them), greedy with 30 samples per object
   (the issue's time reference), the default planner (``verified``: the paper's candidates
-  judged by verify's build in the loop) and the stability planner (``stable``);
-* ``planners25``: subsets of 25 rocks (``--sets25``), the same three planners;
+  judged by verify's build in the loop), the same without backtracking (``verified-b0``) and
+  the stability planner (``stable``);
+* ``planners25``: subsets of 25 rocks (``--sets25``), the same four planners;
 * ``ablation`` (with ``--ablation verified|stable``): the rungs of that planner, each adding
   one idea, on the first ``--ablation-sets`` subsets of 10.
 
@@ -52,6 +53,7 @@ SCENE_COUNT = 40
 MAIN = (
     PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
     PlannerEntry("verified", "verified", {}),
+    PlannerEntry("verified", "verified-b0", {"backtracks": 0}),
     PlannerEntry("stable", "stable", {}),
 )
 
