@@ -5,10 +5,11 @@ same random subsets of one generated objects set and the same seeds, and every p
 by ``stackplan verify``, without and with placement noise. Three sweeps:
 
 * ``planners10``: subsets of 10 rocks (``--sets10`` of them), greedy with 30 samples per object
-  (the issue's time reference), the default planner (``verified``: the paper's candidates
-  judged by verify's build in the loop), the same without backtracking (``verified-b0``) and
-  the stability planner (``stable``);
-* ``planners25``: subsets of 25 rocks (``--sets25``), the same four planners;
+  (the issue's time reference), the default planner (``verified`` with its default of one
+  backtrack, ``verified-b1``: the paper's candidates judged by verify's build in the loop),
+  the same without backtracking (``verified-b0``) and with four (``verified-b4``), and the
+  stability planner (``stable``);
+* ``planners25``: subsets of 25 rocks (``--sets25``), the same five planners;
 * ``ablation`` (with ``--ablation verified|stable``): the rungs of that planner, each adding
   one idea, on the first ``--ablation-sets`` subsets of 10.
 
@@ -52,8 +53,9 @@ SCENE_COUNT = 40
 #: The main comparison: the paper's planner at the issue's time reference, and ours.
 MAIN = (
     PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
-    PlannerEntry("verified", "verified", {}),
+    PlannerEntry("verified", "verified-b1", {"backtracks": 1}),  # the default
     PlannerEntry("verified", "verified-b0", {"backtracks": 0}),
+    PlannerEntry("verified", "verified-b4", {"backtracks": 4}),
     PlannerEntry("stable", "stable", {}),
 )
 
@@ -119,7 +121,9 @@ def sweep(
         keep_going=True,
     )
     log.info("%s: %s in %.0f s", name, summary, time.perf_counter() - began)
-    records = [r for r in read_results(results) if r.repeat < repeats]
+    labels = {entry.label for entry in planners}
+    # a results file can hold runs of planners no longer in the sweep: report this sweep's
+    records = [r for r in read_results(results) if r.repeat < repeats and r.planner in labels]
     write_report(records, args.out / name, formats=("png",), title=name, sources=[results])
     return records
 
