@@ -247,6 +247,10 @@ class _Build:
     motions: tuple[ObjectMotion, ...]
     height_m: float
 
+    def stands(self, count: int) -> bool:
+        """Every one of the ``count`` placements was built and none failed."""
+        return len(self.motions) == count and all(m.stands for m in self.motions)
+
 
 def _rotation_deg(a: Rotation, b: Rotation) -> float:
     return float(np.degrees((a * b.inv()).magnitude()))
@@ -389,7 +393,7 @@ def build_stands(
     (nominally, or with the given placement ``errors``)? For planners that judge a partial
     tower the way the final verification will; stops at the first failure."""
     build = _build(placements, objects, params, simulation, errors=errors, stop_on_failure=True)
-    return len(build.motions) == len(placements) and all(m.stands for m in build.motions)
+    return build.stands(len(placements))
 
 
 def placement_errors(
@@ -466,7 +470,7 @@ def verify_plan(
             trials.append(
                 TrialResult(
                     index=index,
-                    stands=failed is None and len(build.motions) == plan.count,
+                    stands=build.stands(plan.count),
                     placed=len(build.motions),
                     failed_object=failed.object_id if failed else None,
                     failure=failed.failure if failed else None,

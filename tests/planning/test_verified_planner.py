@@ -42,6 +42,8 @@ def test_registered_with_the_paper_and_its_own_parameters_checked():
         make_planner("verified", {"checks": 0})
     with pytest.raises(ParameterError, match="min_standing must be in"):
         make_planner("verified", {"min_standing": 1.5})
+    with pytest.raises(ParameterError, match="noise_mm must be a number >= 0, got 'abc'"):
+        make_planner("verified", {"noise_mm": "abc"})
 
 
 def test_boxes_of_decreasing_size_stack_largest_first(shrinking_boxes):

@@ -574,7 +574,8 @@ def try_candidate(
     return pose, validity, cost
 
 
-def _placement(obj: ObjectDef, trial: Trial, layer: int) -> Placement:
+def trial_placement(obj: ObjectDef, trial: Trial, layer: int) -> Placement:
+    """The plan step of a costed candidate: its rest pose, cost and what the search saw."""
     cost = trial.cost
     assert cost is not None  # only costed trials are chosen
     return Placement(
@@ -826,7 +827,7 @@ def next_best_pose_search(
             status = Status.NO_VALID_CANDIDATE
             break
         obj = remaining.pop(index)
-        placement = _placement(obj, trial, layer)
+        placement = trial_placement(obj, trial, layer)
         placements.append(placement)
         levels.append(Level(obj=obj, pose=placement.pose, support=trial.cost.support))
         log.info(

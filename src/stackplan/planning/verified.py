@@ -56,7 +56,7 @@ from stackplan.planning.base import (
     ProgressEvent,
     Status,
 )
-from stackplan.planning.paper import PaperParams, Trial, _placement, sample_orientation
+from stackplan.planning.paper import PaperParams, Trial, sample_orientation, trial_placement
 from stackplan.planning.parallel import ObjectEvaluator, ObjectTask, make_evaluator
 from stackplan.planning.registry import register_planner
 from stackplan.planning.resting import RestingParams, resting_poses, top_patch
@@ -147,14 +147,18 @@ class CheckParams:
             raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
         for name in ("size_weight", "top_weight", "noise_mm", "noise_deg", "offset_radius"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ParameterError(f"{name} must be >= 0, got {value!r}")
+            if not (_is_number(value) and math.isfinite(value) and value >= 0):
+                raise ParameterError(f"{name} must be a number >= 0, got {value!r}")
         for name in ("settle_s", "hold_s"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be positive, got {value!r}")
-        if not 0.0 <= self.min_standing <= 1.0:
+            if not (_is_number(value) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} must be a positive number, got {value!r}")
+        if not (_is_number(self.min_standing) and 0.0 <= self.min_standing <= 1.0):
             raise ParameterError(f"min_standing must be in [0, 1], got {self.min_standing!r}")
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -301,9 +305,10 @@ class VerifiedSearch:
 
     def next_standing(
         self, frame: _Frame, placements: Sequence[Placement], placed: Sequence[ObjectDef]
-    ) -> _Ranked | None:
+    ) -> tuple[_Ranked, Placement] | None:
         """The frame's next candidate (in rank order, within its ``checks``) whose tower
-        stands, skipping objects that led to a dead end from this frame."""
+        stands, and its plan step; objects that led to a dead end from this frame are
+        skipped."""
         layer = len(placements)
         while frame.position < len(frame.ranked) and frame.checked < self.check.checks:
             item = frame.ranked[frame.position]
@@ -312,9 +317,9 @@ class VerifiedSearch:
             if obj.id in frame.dead_ends:
                 continue
             frame.checked += 1
-            placement = _placement(obj, item.trial, layer)
+            placement = trial_placement(obj, item.trial, layer)
             if self.stands([*placements, placement], [*placed, obj]):
-                return item
+                return item, placement
         return None
 
     def run(self) -> PlanResult:
@@ -347,7 +352,8 @@ class VerifiedSearch:
                 frames.append(self.evaluate(levels, remaining, layer))
             frame = frames[-1]
             checks_before = frame.checked
-            chosen = self.next_standing(frame, placements, placed)
+            found = self.next_standing(frame, placements, placed)
+            chosen = None if found is None else found[0]
             trace.append(
                 LayerRecord(
                     layer=layer,
@@ -365,10 +371,10 @@ class VerifiedSearch:
                     },
                 )
             )
-            if chosen is not None:
+            if found is not None:
+                chosen, placement = found
                 obj = frame.remaining[chosen.index]
                 cost = chosen.trial.cost
-                placement = _placement(obj, chosen.trial, layer)
                 placement = dataclasses.replace(
                     placement,
                     extra={**placement.extra, "rank": chosen.rank, "checked": frame.checked},
