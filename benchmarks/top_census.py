@@ -14,6 +14,7 @@ import argparse
 import numpy as np
 
 from stackplan.assets import load_object_set
+from stackplan.errors import StackplanError
 from stackplan.planning.polygons import chebyshev_centre
 from stackplan.planning.resting import RestingParams, resting_poses
 
@@ -23,7 +24,10 @@ def main() -> int:
     parser.add_argument("objects", help="objects folder")
     parser.add_argument("--poses", type=int, default=6, help="most probable poses per object")
     args = parser.parse_args()
-    object_set = load_object_set(args.objects)
+    try:
+        object_set = load_object_set(args.objects)
+    except StackplanError as exc:
+        parser.exit(2, f"top_census: error: {exc}\n")
     print(
         "| object | mass kg | best top radius cm "
         "| poses: probability, base r cm, top r cm, tilt deg |"
