@@ -11,7 +11,11 @@ by ``stackplan verify``, without and with placement noise. Three sweeps:
   stability planner (``stable``);
 * ``planners25``: subsets of 25 rocks (``--sets25``), the same five planners;
 * ``ablation`` (with ``--ablation verified|stable``): the rungs of that planner, each adding
-  one idea, on the first ``--ablation-sets`` subsets of 10.
+  one idea, on the first ``--ablation-sets`` subsets of 10;
+* ``flat10`` (with ``--flat-sets N``): N subsets of 10 of a set of slabs only (``stackplan
+  rocks --count 20 --seed 3 --kinds slab --ground``, or ``--flat-objects DIR``), greedy-30 and
+  ``verified`` with one and four backtracks: how far the planners go where the stones offer
+  flat tops.
 
 It prints one table (median and mean tower count, verify standing rate without noise and the
 mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
@@ -19,8 +23,8 @@ reports and plots under ``--out`` (default ``docs/planners``). Results files are
 ``--work``; running the same command again resumes (finished runs are skipped).
 
     python benchmarks/planners_bench.py [--objects DIR] [--work DIR] [--sets10 10] [--sets25 3]
-        [--ablation verified|stable] [--ablation-sets 5] [--trials 10] [--workers 2]
-        [--out docs/planners]
+        [--ablation verified|stable] [--ablation-sets 5] [--flat-sets 0] [--flat-objects DIR]
+        [--trials 10] [--workers 2] [--out docs/planners]
 
 Without ``--objects`` a 40-rock scene is generated (``stackplan rocks``, seed 5) and
 preprocessed into ``WORK/rocks40`` once.
@@ -53,11 +57,17 @@ SCENE_COUNT = 40
 #: The main comparison: the paper's planner at the issue's time reference, and ours.
 MAIN = (
     PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
-    PlannerEntry("verified", "verified-b1", {"backtracks": 1}),  # the default
+    PlannerEntry("verified", "verified", {}),  # the default: one backtrack, confirmed
     PlannerEntry("verified", "verified-b0", {"backtracks": 0}),
     PlannerEntry("verified", "verified-b4", {"backtracks": 4}),
     PlannerEntry("stable", "stable", {}),
 )
+
+
+#: Flat stones: the planners that matter on a set of slabs only.
+FLAT = (MAIN[0], MAIN[1], MAIN[3])
+FLAT_SEED = 3
+FLAT_COUNT = 20
 
 
 def ablation_rungs(planner: str) -> tuple[PlannerEntry, ...]:
@@ -74,24 +84,40 @@ def ablation_rungs(planner: str) -> tuple[PlannerEntry, ...]:
     return tuple(PlannerEntry("stable", label, dict(values)) for label, values in STABLE_ABLATION)
 
 
-def objects_set(args: argparse.Namespace) -> Path:
-    """The objects folder: ``--objects``, or a generated 40-rock set (made once)."""
-    if args.objects is not None:
-        return args.objects
-    root = args.work / f"rocks{SCENE_COUNT}"
-    if (root / "objects.json").is_file():
-        return root
-    from stackplan.geometry.rocks import SceneParams, scene_file_bytes
+def generated_set(args: argparse.Namespace, name: str, params: Any, seed: int) -> Path:
+    """``WORK/NAME``: the objects of a generated scene (``SceneParams`` ``params``, ``seed``),
+    preprocessed once with the default settings."""
+    from stackplan.geometry.rocks import scene_file_bytes
     from stackplan.preprocess import preprocess_scan
 
+    root = args.work / name
+    if (root / "objects.json").is_file():
+        return root
     args.work.mkdir(parents=True, exist_ok=True)
-    scan = args.work / f"rocks{SCENE_COUNT}.obj"
-    scan.write_bytes(
-        scene_file_bytes(SceneParams(count=SCENE_COUNT), seed=SCENE_SEED, suffix=".obj")
-    )
+    scan = args.work / f"{name}.obj"
+    scan.write_bytes(scene_file_bytes(params, seed=seed, suffix=".obj"))
     log.info("preprocessing %s (once)", scan)
     preprocess_scan(scan, root, workers=args.workers, cache_dir=args.work / "cache")
     return root
+
+
+def objects_set(args: argparse.Namespace) -> Path:
+    """The objects folder: ``--objects``, or a generated 40-rock set (made once)."""
+    from stackplan.geometry.rocks import SceneParams
+
+    if args.objects is not None:
+        return args.objects
+    return generated_set(args, f"rocks{SCENE_COUNT}", SceneParams(count=SCENE_COUNT), SCENE_SEED)
+
+
+def flat_set(args: argparse.Namespace) -> Path:
+    """The flat-stones folder: ``--flat-objects``, or 20 generated slabs (made once)."""
+    from stackplan.geometry.rocks import SceneParams
+
+    if args.flat_objects is not None:
+        return args.flat_objects
+    params = SceneParams(count=FLAT_COUNT, ground=True, kinds="slab")
+    return generated_set(args, f"slabs{FLAT_COUNT}", params, FLAT_SEED)
 
 
 def sweep(
@@ -186,6 +212,10 @@ def main() -> int:
         help="also run the ablation of this planner",
     )
     parser.add_argument("--ablation-sets", type=int, default=5)
+    parser.add_argument("--flat-sets", type=int, default=0, help="subsets of 10 slabs (0: none)")
+    parser.add_argument(
+        "--flat-objects", type=Path, default=None, help="slabs folder to use (else generated)"
+    )
     parser.add_argument("--trials", type=int, default=10, help="noisy verification builds")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
@@ -215,6 +245,12 @@ def main() -> int:
                 args=args,
             ),
             "ablation",
+        )
+    if args.flat_sets:
+        flat = flat_set(args)
+        rows += summary_rows(
+            sweep("flat10", flat, FLAT, n_objects=10, repeats=args.flat_sets, args=args),
+            "flat10",
         )
     elapsed = time.perf_counter() - began
     text = table(rows)

@@ -252,6 +252,20 @@ class _Build:
         return len(self.motions) == count and all(m.stands for m in self.motions)
 
 
+#: A build with a rest speed checks the speeds every ``REST_CHUNK_S`` of simulated time and ends
+#: a settling time (or the hold) once everything has been at rest for ``REST_WINDOW_S``.
+REST_CHUNK_S = 0.05
+REST_WINDOW_S = 0.25
+
+
+def _speed_mm_s(world: World, body: Body) -> float:
+    """The speed of the body's fastest point, bounded: centre-of-mass speed plus angular
+    speed times half its diagonal, mm/s."""
+    linear, angular = world.velocity(body)
+    half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
+    return float((np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0)
+
+
 def _rotation_deg(a: Rotation, b: Rotation) -> float:
     return float(np.degrees((a * b.inv()).magnitude()))
 
@@ -285,12 +299,15 @@ def _build(
     *,
     errors: Sequence[tuple[np.ndarray, Rotation]] | None = None,
     stop_on_failure: bool = False,
+    rest_speed_mm_s: float = 0.0,
 ) -> _Build:
     """Place the plan's objects one at a time and measure how far each ends from its target.
 
     ``errors`` gives each placement's (horizontal offset (3,) m, rotation error) or ``None``
     for the nominal build. With ``stop_on_failure`` the build ends at the first checkpoint
-    where an object has failed (enough for a standing rate).
+    where an object has failed (enough for a standing rate). A positive ``rest_speed_mm_s``
+    ends each settling time and the hold early, once every object has been slower than that
+    for :data:`REST_WINDOW_S` (a planner's screen; the judge always runs the full times).
     """
     settle_steps = max(1, round(params.settle_s / simulation.time_step_s))
     hold_steps = max(1, round(params.hold_s / simulation.time_step_s))
@@ -327,6 +344,24 @@ def _build(
                 failed |= grounded[i]
             return failed
 
+        def settle(steps: int) -> None:
+            """``steps`` steps, or fewer once everything has rested for the rest window."""
+            if rest_speed_mm_s <= 0:
+                world.step(steps)
+                return
+            chunk = max(1, round(REST_CHUNK_S / simulation.time_step_s))
+            needed = max(1, round(REST_WINDOW_S / REST_CHUNK_S))
+            calm = 0
+            done = 0
+            while done < steps:
+                count = min(chunk, steps - done)
+                world.step(count)
+                done += count
+                fastest = max(_speed_mm_s(world, b) for b in bodies)
+                calm = calm + 1 if fastest < rest_speed_mm_s else 0
+                if calm >= needed:
+                    return
+
         for index, (placement, obj) in enumerate(zip(placements, objects, strict=True)):
             target = placement.pose
             if errors is not None:
@@ -337,21 +372,19 @@ def _build(
             bodies.append(body)
             targets.append(target)
             shifts.append(shift)
-            world.step(settle_steps)
+            settle(settle_steps)
             if checkpoint() and stop_on_failure:
                 finished = False
                 break
         else:
-            world.step(hold_steps)
+            settle(hold_steps)
             checkpoint()
             finished = True
 
         motions = []
         for i, body in enumerate(bodies):
             pose = world.pose(body)
-            linear, angular = world.velocity(body)
-            half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
-            speed = (np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0
+            speed = _speed_mm_s(world, body)
             drop, rise, slide, turn, distance = (float(v) for v in worst[i])
             planned = placements[i].pose
             motions.append(
@@ -388,11 +421,22 @@ def build_stands(
     simulation: SimParams,
     *,
     errors: Sequence[tuple[np.ndarray, Rotation]] | None = None,
+    rest_speed_mm_s: float = 0.0,
 ) -> bool:
     """Does the tower of ``placements`` stand when built as :func:`verify_plan` builds a plan
     (nominally, or with the given placement ``errors``)? For planners that judge a partial
-    tower the way the final verification will; stops at the first failure."""
-    build = _build(placements, objects, params, simulation, errors=errors, stop_on_failure=True)
+    tower the way the final verification will; stops at the first failure. A positive
+    ``rest_speed_mm_s`` cuts each settling time and the hold short once the tower is at rest
+    (see :func:`_build`): faster, and no longer exactly verify's build."""
+    build = _build(
+        placements,
+        objects,
+        params,
+        simulation,
+        errors=errors,
+        stop_on_failure=True,
+        rest_speed_mm_s=rest_speed_mm_s,
+    )
     return build.stands(len(placements))
 
 

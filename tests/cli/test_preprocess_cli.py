@@ -83,6 +83,9 @@ def test_points_scene_is_written(tmp_path, capsys):
     assert code == 2 and "exists" in err
     code, _, err = _run(capsys, "rocks", tmp_path / "p.xyz", "--count", 2)
     assert code == 2 and ".obj or .ply" in err
+    code, _, err = _run(capsys, "rocks", tmp_path / "k.obj", "--kinds", "slab,pebble")
+    assert code == 2 and "kinds must be" in err and "'slab,pebble'" in err
+    assert not (tmp_path / "k.obj").exists()
 
 
 def _bad_inputs(tmp_path):

@@ -161,6 +161,28 @@ def test_resuming_with_other_settings_is_refused(pool_sweep, tiny_set, tmp_path)
     assert (summary.skipped, summary.ran) == (4, 2)
 
 
+def test_resuming_after_a_planner_default_changed_is_refused(
+    pool_sweep, tiny_set, tmp_path, monkeypatch
+):
+    """The settings a run is known by include the planner's defaults, not only the
+    parameters the sweep names: results of an older default are not passed off as new."""
+    from stackplan.planning import registry
+
+    path = tmp_path / "tiny.jsonl"
+    shutil.copy(pool_sweep.results_path, path)
+    greedy = registry._FACTORIES["greedy"]
+    monkeypatch.setitem(
+        registry._FACTORIES,
+        "greedy",
+        lambda *, simulation=None, **p: greedy(simulation=simulation, **{"beta2": 6.0, **p}),
+    )
+    with pytest.raises(ConfigError, match=r"other settings \(.*the planner's defaults\)"):
+        run_sweep(tiny_config(tiny_set), results_path=path, executor=SerialExecutor())
+    monkeypatch.setitem(registry._FACTORIES, "greedy", greedy)
+    again = run_sweep(tiny_config(tiny_set), results_path=path, executor=SerialExecutor())
+    assert (again.skipped, again.ran) == (4, 0)
+
+
 def test_a_failed_run_stops_the_sweep_and_keeps_the_finished_ones(tiny_set, tmp_path, monkeypatch):
     from stackplan.planning import registry
     from stackplan.planning.paper import GreedyPlanner

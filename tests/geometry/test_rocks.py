@@ -96,8 +96,18 @@ def test_scene_files_are_deterministic_and_record_the_seed():
     assert ply.startswith(b"ply\n") and b"comment stackplan" in ply
 
 
+def test_scene_kinds_are_chosen_and_cycled():
+    text = scene_file_bytes(SceneParams(count=3, kinds="slab, angular"), seed=4, suffix=".obj")
+    assert b"\n# kinds slab angular slab\n" in text
+    default = scene_file_bytes(SceneParams(count=3), seed=4, suffix=".obj")
+    assert b"\n# kinds slab boulder elongated\n" in default
+
+
 def test_bad_scene_parameters():
     with pytest.raises(ParameterError, match="count"):
         SceneParams(count=0)
+    for kinds in ("", "slab,needle", " , "):
+        with pytest.raises(ParameterError, match="kinds must be"):
+            SceneParams(kinds=kinds)
     with pytest.raises(ParameterError, match="kind"):
         make_rock(np.random.default_rng(0), kind="needle", size_m=0.1)

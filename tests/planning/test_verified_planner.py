@@ -42,8 +42,14 @@ def test_registered_with_the_paper_and_its_own_parameters_checked():
         make_planner("verified", {"checks": 0})
     with pytest.raises(ParameterError, match="min_standing must be in"):
         make_planner("verified", {"min_standing": 1.5})
+    with pytest.raises(ParameterError, match="confirm_standing must be in"):
+        make_planner("verified", {"confirm_standing": -0.1})
+    with pytest.raises(ParameterError, match="confirm_trials must be an integer >= 0"):
+        make_planner("verified", {"confirm_trials": 2.5})
     with pytest.raises(ParameterError, match="noise_mm must be a number >= 0, got 'abc'"):
         make_planner("verified", {"noise_mm": "abc"})
+    with pytest.raises(ParameterError, match="rest_speed_mm_s must be a number >= 0"):
+        make_planner("verified", {"rest_speed_mm_s": -1.0})
 
 
 def test_boxes_of_decreasing_size_stack_largest_first(shrinking_boxes):
@@ -122,6 +128,36 @@ def test_a_dead_end_is_undone_and_the_layer_below_tries_another_object(
     assert revisits and revisits[0].layer == 0
 
 
+def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
+    shrinking_boxes, monkeypatch
+):
+    import stackplan.verify
+
+    real = stackplan.verify.build_stands
+    noisy_heights = []
+
+    def fragile_above_two(placements, *args, errors=None, **kwargs):
+        # pretend a tower of three or more falls in every noisy build
+        if errors is not None:
+            noisy_heights.append(len(placements))
+            return len(placements) <= 2
+        return real(placements, *args, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", fragile_above_two)
+    quick = {**QUICK, "noise_trials": 0, "confirm_trials": 0}
+    unconfirmed = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert unconfirmed.count == 4 and not noisy_heights
+    confirmed = run_planner(
+        shrinking_boxes,
+        planner="verified",
+        parameters={**quick, "confirm_trials": 5, "confirm_standing": 0.8},
+        seed=0,
+    )
+    assert confirmed.object_ids == unconfirmed.object_ids[:2]
+    # one failure is allowed of five: each too tall tower is built twice, the last five times
+    assert noisy_heights == [4, 4, 3, 3, 2, 2, 2, 2, 2]
+
+
 def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan):
     boxes = list(box_set)
     centred = box_stack_plan([0.0, 0.0, 0.0])
@@ -132,3 +168,30 @@ def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan)
     noisy = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=1)
     errors = placement_errors(3, noisy, np.random.default_rng(0))
     assert build_stands(centred.placements, boxes[:3], noisy, sim, errors=errors)
+
+
+def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
+    box_set, box_stack_plan, monkeypatch
+):
+    """The noisy screen's rest exit: a standing tower is judged standing in fewer steps, and
+    a tower that falls is still judged fallen."""
+    from stackplan.physics.world import World
+
+    boxes = list(box_set)
+    centred = box_stack_plan([0.0, 0.0, 0.0])
+    hanging = box_stack_plan([0.0, 0.0, 0.07])
+    params, sim = VerifyParams(), SimParams()
+    steps = []
+    real_step = World.step
+
+    def counted(self, n=1):
+        steps.append(n)
+        real_step(self, n)
+
+    monkeypatch.setattr(World, "step", counted)
+    assert build_stands(centred.placements, boxes[:3], params, sim)
+    full = sum(steps)
+    steps.clear()
+    assert build_stands(centred.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
+    assert sum(steps) < 0.5 * full
+    assert not build_stands(hanging.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)

@@ -33,7 +33,7 @@ from typing import Any
 from stackplan import __version__
 from stackplan.assets.objectdef import ObjectSet, load_object_set
 from stackplan.errors import ConfigError, InputFileError, ParameterError, StackplanError
-from stackplan.experiments.config import DEMO_OBJECTS, N_OBJECTS, SweepConfig
+from stackplan.experiments.config import DEMO_OBJECTS, N_OBJECTS, PlannerEntry, SweepConfig
 from stackplan.experiments.executors import Executor, PoolExecutor
 from stackplan.experiments.results import ResultsWriter, RunRecord, iter_records_by_key
 from stackplan.experiments.seeding import canonical_key, draw_run
@@ -172,15 +172,22 @@ def plan_file_name(planner: str, cell: dict[str, Any], repeat: int) -> str:
     return f"{_slug(planner)}/{_slug(cell_part)}/r{repeat:03d}.json"
 
 
-def check_planners(config: SweepConfig) -> None:
-    """Build every planner with every cell's parameters once, so a typo fails before any run."""
+def resolved_parameters(
+    entry: PlannerEntry, cell: dict[str, Any], config: SweepConfig
+) -> dict[str, Any]:
+    """Every parameter the planner of ``entry`` runs with in ``cell``, defaults included."""
     from stackplan.planning.registry import make_planner
 
+    parameters = {**entry.parameters, **{k: v for k, v in cell.items() if k != N_OBJECTS}}
+    return dict(make_planner(entry.name, parameters, simulation=config.simulation).parameters())
+
+
+def check_planners(config: SweepConfig) -> None:
+    """Build every planner with every cell's parameters once, so a typo fails before any run."""
     for index, entry in enumerate(config.planners):
         for cell in config.cells():
-            parameters = {**entry.parameters, **{k: v for k, v in cell.items() if k != N_OBJECTS}}
             try:
-                make_planner(entry.name, parameters, simulation=config.simulation)
+                resolved_parameters(entry, cell, config)
             except ParameterError as exc:
                 raise ConfigError(
                     f"{config.source}: planners[{index}] ({entry.label}): {exc}"
@@ -214,6 +221,11 @@ def plan_runs(
                 "`stackplan rocks` and `stackplan preprocess`)"
             )
         cells.append(cell)
+    resolved = {
+        (entry.label, canonical_key(cell)): resolved_parameters(entry, cell, config)
+        for entry in config.planners
+        for cell in cells
+    }
     for repeat in range(config.repeats):
         for cell in cells:
             draw = draw_run(config.base_seed, cell, repeat, ids, cell[N_OBJECTS])
@@ -227,6 +239,8 @@ def plan_runs(
                     {
                         "planner": entry.name,
                         "parameters": parameters,
+                        # the defaults too: a changed default is a changed run
+                        "resolved": resolved[(entry.label, canonical_key(cell))],
                         "cell": cell,
                         "repeat": repeat,
                         "base_seed": config.base_seed,
@@ -385,7 +399,11 @@ def finished_runs(tasks: Sequence[RunTask], records: Sequence[RunRecord], path: 
                 )
                 if old != new
             ]
-            what = ", ".join(changed) if changed else "objects set, simulation or verify settings"
+            what = (
+                ", ".join(changed)
+                if changed
+                else "objects set, simulation, verify settings or the planner's defaults"
+            )
             raise ConfigError(
                 f"{path}: run {task.run_key} was recorded with other settings ({what}); "
                 "pass --overwrite to start over or choose another results file"

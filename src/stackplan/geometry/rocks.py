@@ -326,8 +326,19 @@ class SceneParams:
     outlier_fraction: float = field(
         default=0.0005, metadata={"help": "share of points replaced by outliers"}
     )
+    kinds: str = field(
+        default=",".join(ROCK_KINDS),
+        metadata={"help": "comma-separated rock kinds, cycled (slab, boulder, elongated, angular)"},
+    )
 
     def __post_init__(self) -> None:
+        kinds = self.kind_list()
+        unknown = [k for k in kinds if k not in ROCK_KINDS]
+        if not kinds or unknown:
+            raise ParameterError(
+                f"kinds must be a comma-separated list of {', '.join(ROCK_KINDS)}, "
+                f"got {self.kinds!r}"
+            )
         if self.count < 1:
             raise ParameterError(f"count must be at least 1, got {self.count}")
         if not 0 < self.min_size_m <= self.max_size_m:
@@ -336,6 +347,10 @@ class SceneParams:
             raise ParameterError("points and noise_m must be >= 0, outlier_fraction in [0, 0.5)")
         if 0 < self.points < 100:
             raise ParameterError(f"a scan needs at least 100 points, got {self.points}")
+
+    def kind_list(self) -> tuple[str, ...]:
+        """The rock kinds, in the order they are cycled."""
+        return tuple(k.strip() for k in str(self.kinds).split(",") if k.strip())
 
 
 def scene_file_bytes(
@@ -357,6 +372,7 @@ def scene_file_bytes(
         ground=params.ground,
         size_range_m=(params.min_size_m, params.max_size_m),
         gap_m=params.gap_m,
+        kinds=params.kind_list(),
         params=rock_params,
     )
     comments = (

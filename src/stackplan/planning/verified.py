@@ -19,23 +19,25 @@ changes what counts as valid and what happens when the best candidate is not:
    built into the tower the way ``stackplan verify`` builds a plan (every object dynamic,
    placed one at a time at its planned pose and left to settle, then the hold): the first whose
    tower stands, and with ``noise_trials`` also stands in at least ``min_standing`` of that many
-   builds under verify's placement errors (``noise_mm``, ``noise_deg``, drawn from the
-   planner's generator), is placed.
+   builds under placement errors (``noise_mm``, ``noise_deg``, drawn from the planner's
+   generator), is placed. The noisy builds move on once the tower is at rest
+   (``rest_speed_mm_s``); the nominal build runs verify's full times.
 4. **Depth first.** When no candidate of a layer stands, the placement below is undone and the
    next standing candidate of that layer (another object) is placed instead, at most
-   ``backtracks`` times (1 by default: on the benchmark's 10-rock subsets one backtrack raised
-   the median from 2.5 to 3.5 stones, four raised the mean from 3.4 to 3.6 for 1.5 times the
-   time); the plan is the tallest tower found.
+   ``backtracks`` times; the search keeps the tallest tower found.
+5. **Confirmation.** The tallest tower is built ``confirm_trials`` more times under the same
+   noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped.
 
 The nominal check is verify's own nominal build of the plan so far, so a plan of this planner
 stands in ``stackplan verify`` by construction (same objects, same simulation); the noise check
-makes it stand under placement errors too, at the price of the fragile placements a frozen
-tower accepts. ``docs/planners.md`` has the measurements.
+and the confirmation make it stand under placement errors too, at the price of the fragile
+placements a frozen tower accepts. ``docs/planners.md`` has the measurements.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from collections.abc import Sequence
@@ -62,6 +64,8 @@ from stackplan.planning.registry import register_planner
 from stackplan.planning.resting import RestingParams, resting_poses, top_patch
 from stackplan.planning.stability import StabilityWeights, order_share, top_quality
 from stackplan.planning.stack import Level
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -103,6 +107,14 @@ class CheckParams:
         When no candidate of a layer stands, the placement below is undone and the next
         standing candidate of that layer (another object) placed instead, at most this many
         times per search; the tallest tower found is the plan. 0 is a greedy search.
+    rest_speed_mm_s : float
+        A noisy build ends each settling time, and the hold, once every object has been slower
+        than this for a quarter of a second (0: verify's full times). The nominal build always
+        runs verify's full times, so a plan still stands in verify by construction.
+    confirm_trials, confirm_standing : int, float
+        The tallest tower found is built ``confirm_trials`` more times under the same noise;
+        while fewer than ``confirm_standing`` of them stand, its top object is dropped (0: no
+        confirmation). A few noisy builds per layer let a fragile tower through by luck.
     """
 
     resting_poses: int = field(default=4, metadata={"help": "resting poses tried per object"})
@@ -113,7 +125,7 @@ class CheckParams:
     top_weight: float = field(
         default=0.0, metadata={"help": "weight of the new top's quality in the ranking"}
     )
-    checks: int = field(default=8, metadata={"help": "candidates built into the tower per layer"})
+    checks: int = field(default=4, metadata={"help": "candidates built into the tower per layer"})
     noise_trials: int = field(default=4, metadata={"help": "noisy builds per checked candidate"})
     noise_mm: float = field(default=2.5, metadata={"help": "std of the x, y placement error"})
     noise_deg: float = field(default=2.5, metadata={"help": "std of the rotation error"})
@@ -129,6 +141,16 @@ class CheckParams:
     backtracks: int = field(
         default=1, metadata={"help": "dead ends undone, trying the layer below again"}
     )
+    rest_speed_mm_s: float = field(
+        default=1.0,
+        metadata={"help": "noisy builds move on once everything is slower than this (0: never)"},
+    )
+    confirm_trials: int = field(
+        default=10, metadata={"help": "noisy builds of the final tower (0: none)"}
+    )
+    confirm_standing: float = field(
+        default=0.9, metadata={"help": "share of them that must stand, or its top is dropped"}
+    )
 
     def __post_init__(self) -> None:
         for name in (
@@ -137,6 +159,7 @@ class CheckParams:
             "checks",
             "noise_trials",
             "backtracks",
+            "confirm_trials",
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -145,7 +168,14 @@ class CheckParams:
             raise ParameterError(f"checks must be at least 1, got {self.checks}")
         if self.resting_poses and not self.resting_yaws:
             raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
-        for name in ("size_weight", "top_weight", "noise_mm", "noise_deg", "offset_radius"):
+        for name in (
+            "size_weight",
+            "top_weight",
+            "noise_mm",
+            "noise_deg",
+            "offset_radius",
+            "rest_speed_mm_s",
+        ):
             value = getattr(self, name)
             if not (_is_number(value) and math.isfinite(value) and value >= 0):
                 raise ParameterError(f"{name} must be a number >= 0, got {value!r}")
@@ -153,8 +183,10 @@ class CheckParams:
             value = getattr(self, name)
             if not (_is_number(value) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} must be a positive number, got {value!r}")
-        if not (_is_number(self.min_standing) and 0.0 <= self.min_standing <= 1.0):
-            raise ParameterError(f"min_standing must be in [0, 1], got {self.min_standing!r}")
+        for name in ("min_standing", "confirm_standing"):
+            value = getattr(self, name)
+            if not (_is_number(value) and 0.0 <= value <= 1.0):
+                raise ParameterError(f"{name} must be in [0, 1], got {value!r}")
 
 
 def _is_number(value: object) -> bool:
@@ -247,18 +279,39 @@ class VerifiedSearch:
     def stands(self, placements: Sequence[Placement], objects: Sequence[ObjectDef]) -> bool:
         """Does the tower ``placements`` stand when built as verify builds it, nominally and
         (with ``noise_trials``) under placement noise?"""
-        from stackplan.verify import build_stands, placement_errors
+        from stackplan.verify import build_stands
 
         if not build_stands(placements, objects, self.nominal, self.simulation):
             return False
-        trials = self.check.noise_trials
+        return self.stands_noisy(
+            placements, objects, self.check.noise_trials, self.check.min_standing
+        )
+
+    def stands_noisy(
+        self,
+        placements: Sequence[Placement],
+        objects: Sequence[ObjectDef],
+        trials: int,
+        share: float,
+    ) -> bool:
+        """Does the tower stand in at least ``share`` of ``trials`` noisy builds (each from
+        its own child of the planner's generator)? Stops once the answer is no."""
+        from stackplan.verify import build_stands, placement_errors
+
         if not trials:
             return True
-        allowed = math.floor(trials * (1.0 - self.check.min_standing) + 1e-9)
+        allowed = math.floor(trials * (1.0 - share) + 1e-9)
         failures = 0
         for child in self.rng.spawn(trials):
             errors = placement_errors(len(placements), self.noisy, child)
-            if not build_stands(placements, objects, self.noisy, self.simulation, errors=errors):
+            if not build_stands(
+                placements,
+                objects,
+                self.noisy,
+                self.simulation,
+                errors=errors,
+                rest_speed_mm_s=self.check.rest_speed_mm_s,
+            ):
                 failures += 1
                 if failures > allowed:
                     return False
@@ -396,12 +449,26 @@ class VerifiedSearch:
             levels.pop()
         if status is not Status.NO_VALID_CANDIDATE:
             best = tuple(placements)
+        best = self.confirmed(best)
         return PlanResult(
             placements=best,
             status=status,
             trace=tuple(trace),
             planning_seconds=time.perf_counter() - start,
         )
+
+    def confirmed(self, tower: tuple[Placement, ...]) -> tuple[Placement, ...]:
+        """``tower`` less as many top objects as it takes for the rest to stand in
+        ``confirm_standing`` of ``confirm_trials`` noisy builds (a single object stays)."""
+        trials = self.check.confirm_trials
+        by_id = {obj.id: obj for obj in self.objects}
+        while trials and len(tower) > 1:
+            objects = [by_id[p.object_id] for p in tower]
+            if self.stands_noisy(tower, objects, trials, self.check.confirm_standing):
+                break
+            log.info("the tower of %d does not stand in confirmation; its top dropped", len(tower))
+            tower = tower[:-1]
+        return tower
 
     def top_quality(self, obj: ObjectDef, rotation: Rotation) -> float:
         """How good a base ``obj`` at ``rotation`` makes for the next object, in [0, 1]: the
@@ -492,33 +559,42 @@ def _make_verified(*, simulation: SimParams | None = None, **parameters: Any) ->
 
 register_planner("verified", _make_verified)
 
+#: Every idea of the planner switched off: the paper's candidates and ranking, and the best
+#: candidate whose tower stands as verify builds it is placed.
+_ALL_OFF: dict[str, Any] = {
+    "resting_poses": 0,
+    "offset_radius": 0.0,
+    "noise_trials": 0,
+    "early_stop": False,
+    "rest_speed_mm_s": 0.0,
+    "backtracks": 0,
+    "confirm_trials": 0,
+    "checks": 8,
+}
+
+#: Each rung switches one more idea on (to its default), in this order.
+_RUNGS: tuple[tuple[str, str], ...] = (
+    ("1-tower-check", ""),
+    ("2-resting", "resting_poses"),  # + resting poses (a flat face down)
+    ("3-offsets", "offset_radius"),  # + resting drops spread over the top
+    ("4-noise", "noise_trials"),  # + the tower must also stand in noisy builds
+    ("5-early-stop", "early_stop"),  # + the early stop of every candidate's simulations
+    ("6-rest-exit", "rest_speed_mm_s"),  # + noisy builds move on once the tower rests
+    ("7-backtrack-1", "backtracks"),  # + one dead end undone
+    ("8-confirm", "confirm_trials"),  # + the final tower confirmed
+    ("9-checks-4", "checks"),  # - half the tower checks per layer (the default)
+)
+
+
+def _ablation() -> tuple[tuple[str, dict[str, Any]], ...]:
+    rungs = []
+    off = dict(_ALL_OFF)
+    for label, idea in _RUNGS:
+        off.pop(idea, None)
+        rungs.append((label, dict(off)))
+    return (*rungs, ("10-backtrack-4", {"backtracks": 4}))
+
+
 #: The rungs of the ablation (``benchmarks/planners_bench.py --ablation verified``), each adding
 #: one idea to the one before; the last but one is the default ``verified`` planner.
-ABLATION: tuple[tuple[str, dict[str, Any]], ...] = (
-    # the paper's candidates and ranking; place the best whose tower stands as verify builds it
-    (
-        "1-tower-check",
-        {
-            "resting_poses": 0,
-            "offset_radius": 0.0,
-            "noise_trials": 0,
-            "early_stop": False,
-            "backtracks": 0,
-        },
-    ),
-    # + resting poses (a flat face down) besides the random orientations
-    (
-        "2-resting",
-        {"offset_radius": 0.0, "noise_trials": 0, "early_stop": False, "backtracks": 0},
-    ),
-    # + resting drops spread over the top, not only at its centroid
-    ("3-offsets", {"noise_trials": 0, "early_stop": False, "backtracks": 0}),
-    # + the tower must also stand in noisy builds
-    ("4-noise", {"early_stop": False, "backtracks": 0}),
-    # + the early stop of every candidate's simulations
-    ("5-early-stop", {"backtracks": 0}),
-    # + depth-first search: one dead end undone, the layer below tries again (the default)
-    ("6-backtrack-1", {}),
-    # ... and four (twice the time of one)
-    ("7-backtrack-4", {"backtracks": 4}),
-)
+ABLATION: tuple[tuple[str, dict[str, Any]], ...] = _ablation()
