@@ -154,6 +154,8 @@ def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
         seed=0,
     )
     assert confirmed.object_ids == unconfirmed.object_ids[:2]
+    assert unconfirmed.status.value == "all_placed"
+    assert confirmed.status.value == "no_valid_candidate"
     # one failure is allowed of five: each too tall tower is built twice, the last five times
     assert noisy_heights == [4, 4, 3, 3, 2, 2, 2, 2, 2]
 

@@ -449,7 +449,11 @@ class VerifiedSearch:
             levels.pop()
         if status is not Status.NO_VALID_CANDIDATE:
             best = tuple(placements)
-        best = self.confirmed(best)
+        confirmed = self.confirmed(best)
+        if len(confirmed) < len(best):
+            # the top placement did not stand up to the confirmation: it was not valid after all
+            status = Status.NO_VALID_CANDIDATE
+        best = confirmed
         return PlanResult(
             placements=best,
             status=status,
