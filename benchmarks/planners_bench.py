@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from stackplan import __version__
+from stackplan.errors import StackplanError
 from stackplan.experiments.config import PlannerEntry, SweepConfig
 from stackplan.experiments.executors import make_executor
 from stackplan.experiments.report import write_report
@@ -220,9 +221,23 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr)
+    try:
+        return bench(args)
+    except StackplanError as exc:
+        parser.exit(2, f"planners_bench: error: {exc}\n")
+
+
+def bench(args: argparse.Namespace) -> int:
+    """Run the sweeps ``args`` asks for, print the table and write it with the reports."""
+    from stackplan.assets import load_object_set
 
     began = time.perf_counter()
-    objects = objects_set(args)
+    rocks = args.sets10 or args.sets25 or args.ablation
+    objects = objects_set(args) if rocks else None
+    flat = flat_set(args) if args.flat_sets else None
+    for root in (objects, flat):
+        if root is not None:
+            load_object_set(root)  # a bad folder fails here, not after an hour of sweeps
     rows = []
     if args.sets10:
         rows += summary_rows(
@@ -246,8 +261,7 @@ def main() -> int:
             ),
             "ablation",
         )
-    if args.flat_sets:
-        flat = flat_set(args)
+    if flat is not None:
         rows += summary_rows(
             sweep("flat10", flat, FLAT, n_objects=10, repeats=args.flat_sets, args=args),
             "flat10",
@@ -256,12 +270,22 @@ def main() -> int:
     text = table(rows)
     print(text)
     command = " ".join(["python", "benchmarks/planners_bench.py", *sys.argv[1:]])
+    used = []
+    if objects is not None:
+        used.append(
+            f"`{objects}` ({SCENE_COUNT} generated rocks, scene seed {SCENE_SEED} unless "
+            "`--objects` was given)"
+        )
+    if flat is not None:
+        used.append(
+            f"flat10 `{flat}` ({FLAT_COUNT} generated slabs, scene seed {FLAT_SEED} unless "
+            "`--flat-objects` was given)"
+        )
     atomic_write_text(
         args.out / "bench.md",
         "# Planner benchmark\n\n"
         f"Command: `{command}`  \n"
-        f"Objects: `{objects}` ({SCENE_COUNT} generated rocks, scene seed {SCENE_SEED} unless "
-        "`--objects` was given); verification noise 2 mm / 2 degrees, "
+        f"Objects: {'; '.join(used)}; verification noise 2 mm / 2 degrees, "
         f"{args.trials} noisy builds per plan.  \n"
         f"Machine: {platform.machine()}, Python {platform.python_version()}, stackplan "
         f"{__version__}; this run took {elapsed / 60:.1f} min (including resumed work).\n\n" + text,

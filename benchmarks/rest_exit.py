@@ -39,6 +39,7 @@ def main() -> int:
     try:
         object_set = load_object_set(args.objects)
         plans = [(path, load_plan(path)) for path in args.plans]
+        stones = [resolve_plan_objects(plan, object_set, source=str(path)) for path, plan in plans]
         if args.builds < 1 or args.noise < 0 or args.rest_speed <= 0:
             raise StackplanError("need --builds >= 1, --noise >= 0 and --rest-speed > 0")
         noisy = VerifyParams(noise_mm=args.noise, noise_deg=args.noise, trials=args.builds)
@@ -48,8 +49,7 @@ def main() -> int:
     simulation = SimParams()
     # per folder: builds, same verdict, stands only in full, stands only with rest exit, s, s
     rows: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(6))
-    for path, plan in plans:
-        objects = resolve_plan_objects(plan, object_set, source=str(path))
+    for (path, plan), objects in zip(plans, stones, strict=True):
         row = rows[str(path.parent)]
         for n in range(1, plan.count + 1):
             for _ in range(args.builds):
