@@ -246,6 +246,7 @@ def simulation_from_plan(plan: Plan, *, source: str = "plan") -> SimParams:
 class _Build:
     motions: tuple[ObjectMotion, ...]
     height_m: float
+    poses: tuple[Pose, ...]  # where each built object ended
 
     def stands(self, count: int) -> bool:
         """Every one of the ``count`` placements was built and none failed."""
@@ -411,7 +412,8 @@ def _build(
                 )
             )
         height = max((float(world.aabb(b)[1, 2]) for b in bodies), default=0.0)
-    return _Build(motions=tuple(motions), height_m=height)
+        poses = tuple(world.pose(b) for b in bodies)
+    return _Build(motions=tuple(motions), height_m=height, poses=poses)
 
 
 def build_stands(
@@ -438,6 +440,19 @@ def build_stands(
         rest_speed_mm_s=rest_speed_mm_s,
     )
     return build.stands(len(placements))
+
+
+def settled_poses(
+    placements: Sequence[Placement],
+    objects: Sequence[ObjectDef],
+    params: VerifyParams,
+    simulation: SimParams,
+) -> tuple[Pose, ...] | None:
+    """Where every object of the tower ends in its nominal build (:func:`verify_plan`'s, the
+    full times), or ``None`` when that build does not stand. A planner that re-targets its
+    plan to these poses plans on the tower as it stands, not as it was planned."""
+    build = _build(placements, objects, params, simulation, stop_on_failure=True)
+    return build.poses if build.stands(len(placements)) else None
 
 
 def placement_errors(

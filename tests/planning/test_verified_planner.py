@@ -197,3 +197,44 @@ def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
     assert build_stands(centred.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
     assert sum(steps) < 0.5 * full
     assert not build_stands(hanging.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
+
+
+def test_on_target_keeps_a_pose_relative_to_the_object_below():
+    from scipy.spatial.transform import Rotation
+
+    from stackplan.physics.pose import Pose
+    from stackplan.planning.verified import on_target
+
+    planned = Pose.from_rotation([0.0, 0.0, 0.05], Rotation.identity())
+    candidate = Pose.from_rotation([0.01, 0.0, 0.15], Rotation.from_euler("z", 30, degrees=True))
+    # the object below rests 3 mm lower and turned 90 degrees about z from where it was planned
+    target = Pose.from_rotation([0.0, 0.0, 0.047], Rotation.from_euler("z", 90, degrees=True))
+    moved = on_target(candidate, planned, target)
+    np.testing.assert_allclose(moved.position, [0.0, 0.01, 0.147], atol=1e-12)
+    turn = moved.rotation * candidate.rotation.inv()
+    assert np.degrees(turn.magnitude()) == pytest.approx(90.0)
+    same = on_target(candidate, planned, planned)
+    np.testing.assert_allclose(same.matrix(), candidate.matrix(), atol=1e-12)
+
+
+def test_retargeted_plans_rest_where_verify_builds_them(rock_set):
+    """With ``retarget`` every target is where verify's nominal build leaves the object; the
+    frozen-tower poses it replaced were millimetres away in the tower as built."""
+    quick = {**QUICK, "noise_trials": 0, "confirm_trials": 0}
+    plan = run_planner(rock_set, planner="verified", parameters={**quick, "retarget": True}, seed=3)
+    assert plan.count >= 2
+    report = verify_plan(plan, resolve_plan_objects(plan, rock_set))
+    assert report.stands
+    offsets = [m.offset_from_plan_mm for m in report.objects]
+    assert max(offsets) < 1.0
+    moved = [step.extra["retarget_mm"] for step in plan.placements]
+    assert max(moved) > 0.5  # the frozen poses were not where the objects rest
+    kept = run_planner(rock_set, planner="verified", parameters=quick, seed=3)
+    assert all("retarget_mm" not in step.extra for step in kept.placements)
+    kept_report = verify_plan(kept, resolve_plan_objects(kept, rock_set))
+    assert max(m.offset_from_plan_mm for m in kept_report.objects) > 2 * max(offsets)
+
+
+def test_retarget_must_be_a_switch():
+    with pytest.raises(ParameterError, match="retarget must be true or false, got 1"):
+        make_planner("verified", {"retarget": 1})

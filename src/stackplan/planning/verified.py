@@ -28,6 +28,14 @@ changes what counts as valid and what happens when the best candidate is not:
 5. **Confirmation.** The tallest tower is built ``confirm_trials`` more times under the same
    noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped.
 
+With ``retarget`` (off by default) a checked tower's targets become the poses its objects rest
+at in the nominal build, when the tower also stands built at those, and each new candidate is
+carried along with the object it rests on: the search tests candidates on the tower as planned
+(coarse convex parts, frozen) and places them on the tower as it stands (fine parts, settled),
+which is lower by millimetres that add up with height. On slabs this takes the search higher,
+but the confirmation cuts much of the height again and the time grows by two thirds; on the
+benchmark's rocks it changes nothing that counts (``docs/planners.md``, "Flat stones").
+
 The nominal check is verify's own nominal build of the plan so far, so a plan of this planner
 stands in ``stackplan verify`` by construction (same objects, same simulation); the noise check
 and the confirmation make it stand under placement errors too, at the price of the fragile
@@ -49,6 +57,7 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
+from stackplan.physics.pose import Pose
 from stackplan.physics.world import SimParams
 from stackplan.planning.base import (
     LayerRecord,
@@ -115,6 +124,11 @@ class CheckParams:
         The tallest tower found is built ``confirm_trials`` more times under the same noise;
         while fewer than ``confirm_standing`` of them stand, its top object is dropped (0: no
         confirmation). A few noisy builds per layer let a fragile tower through by luck.
+    retarget : bool
+        A checked tower's targets become the poses its objects rest at in its nominal build,
+        when it stands built at those too, and each candidate is placed on the object below
+        where that object rests, at the pose the frozen-tower drop gave it relative to that
+        object; false (the default) keeps the frozen-tower poses.
     """
 
     resting_poses: int = field(default=4, metadata={"help": "resting poses tried per object"})
@@ -150,6 +164,9 @@ class CheckParams:
     )
     confirm_standing: float = field(
         default=0.9, metadata={"help": "share of them that must stand, or its top is dropped"}
+    )
+    retarget: bool = field(
+        default=False, metadata={"help": "targets become the poses the built tower rests at"}
     )
 
     def __post_init__(self) -> None:
@@ -187,6 +204,8 @@ class CheckParams:
             value = getattr(self, name)
             if not (_is_number(value) and 0.0 <= value <= 1.0):
                 raise ParameterError(f"{name} must be in [0, 1], got {value!r}")
+        if not isinstance(self.retarget, bool):
+            raise ParameterError(f"retarget must be true or false, got {self.retarget!r}")
 
 
 def _is_number(value: object) -> bool:
@@ -224,6 +243,24 @@ def resting_rotations(
         return []
     poses = resting_poses(obj.load_mesh(), params=resting or RestingParams(), name=obj.id)
     return [Rotation.from_quat(p.rotation_xyzw) for p in poses[: params.resting_poses]]
+
+
+def retargeted(tower: Sequence[Placement], poses: Sequence[Pose]) -> tuple[Placement, ...]:
+    """``tower`` with each target moved to the given pose (where the object rests in the
+    built tower); how far each moved is kept in its ``extra`` (``retarget_mm``, summed over
+    re-targetings)."""
+    moved = []
+    for placement, pose in zip(tower, poses, strict=True):
+        shift = float(np.linalg.norm(pose.position - placement.pose.position)) * 1000.0
+        extra = {**placement.extra, "retarget_mm": placement.extra.get("retarget_mm", 0.0) + shift}
+        moved.append(dataclasses.replace(placement, pose=pose, extra=extra))
+    return tuple(moved)
+
+
+def on_target(pose: Pose, planned: Pose, target: Pose) -> Pose:
+    """``pose`` (planned on an object at ``planned``) carried along to where that object's
+    target is, ``target``: the same pose relative to the object it rests on."""
+    return Pose.from_matrix(target.matrix() @ np.linalg.inv(planned.matrix()) @ pose.matrix())
 
 
 class VerifiedSearch:
@@ -276,16 +313,25 @@ class VerifiedSearch:
         spread = bool(levels) and self.check.offset_radius > 0
         return ObjectTask(tuple(levels), obj, tuple(drawn), tuple(offsets) if spread else None)
 
-    def stands(self, placements: Sequence[Placement], objects: Sequence[ObjectDef]) -> bool:
-        """Does the tower ``placements`` stand when built as verify builds it, nominally and
-        (with ``noise_trials``) under placement noise?"""
-        from stackplan.verify import build_stands
+    def stands(
+        self, placements: Sequence[Placement], objects: Sequence[ObjectDef]
+    ) -> tuple[Placement, ...] | None:
+        """The tower ``placements`` as it is to be placed (re-targeted, with ``retarget``), if
+        it stands when built as verify builds it, nominally and (with ``noise_trials``) under
+        placement noise; ``None`` if it does not."""
+        from stackplan.verify import settled_poses
 
-        if not build_stands(placements, objects, self.nominal, self.simulation):
-            return False
-        return self.stands_noisy(
-            placements, objects, self.check.noise_trials, self.check.min_standing
-        )
+        settled = settled_poses(placements, objects, self.nominal, self.simulation)
+        if settled is None:
+            return None
+        tower = tuple(placements)
+        if self.check.retarget:
+            moved = retargeted(tower, settled)
+            if settled_poses(moved, objects, self.nominal, self.simulation) is not None:
+                tower = moved
+        if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
+            return None
+        return tower
 
     def stands_noisy(
         self,
@@ -357,11 +403,15 @@ class VerifiedSearch:
         )
 
     def next_standing(
-        self, frame: _Frame, placements: Sequence[Placement], placed: Sequence[ObjectDef]
-    ) -> tuple[_Ranked, Placement] | None:
+        self,
+        frame: _Frame,
+        placements: Sequence[Placement],
+        placed: Sequence[ObjectDef],
+        levels: Sequence[Level],
+    ) -> tuple[_Ranked, tuple[Placement, ...]] | None:
         """The frame's next candidate (in rank order, within its ``checks``) whose tower
-        stands, and its plan step; objects that led to a dead end from this frame are
-        skipped."""
+        stands, and that tower's plan steps (see :meth:`stands`); objects that led to a dead
+        end from this frame are skipped."""
         layer = len(placements)
         while frame.position < len(frame.ranked) and frame.checked < self.check.checks:
             item = frame.ranked[frame.position]
@@ -371,8 +421,15 @@ class VerifiedSearch:
                 continue
             frame.checked += 1
             placement = trial_placement(obj, item.trial, layer)
-            if self.stands([*placements, placement], [*placed, obj]):
-                return item, placement
+            extra = {**placement.extra, "rank": item.rank, "checked": frame.checked}
+            pose = placement.pose
+            if placements and self.check.retarget:
+                # searched on the tower as planned; placed on the tower as it stands
+                pose = on_target(pose, levels[-1].pose, placements[-1].pose)
+            placement = dataclasses.replace(placement, pose=pose, extra=extra)
+            tower = self.stands([*placements, placement], [*placed, obj])
+            if tower is not None:
+                return item, tower
         return None
 
     def run(self) -> PlanResult:
@@ -385,6 +442,7 @@ class VerifiedSearch:
         levels: list[Level] = []
         frames: list[_Frame] = []
         trace: list[LayerRecord] = []
+        saved: list[list[Placement]] = []  # the plan before each layer
         best: tuple[Placement, ...] = ()
         backtracks = self.check.backtracks
         limit = self.paper.max_layers
@@ -405,7 +463,7 @@ class VerifiedSearch:
                 frames.append(self.evaluate(levels, remaining, layer))
             frame = frames[-1]
             checks_before = frame.checked
-            found = self.next_standing(frame, placements, placed)
+            found = self.next_standing(frame, placements, placed, levels)
             chosen = None if found is None else found[0]
             trace.append(
                 LayerRecord(
@@ -425,16 +483,13 @@ class VerifiedSearch:
                 )
             )
             if found is not None:
-                chosen, placement = found
+                chosen, tower = found
                 obj = frame.remaining[chosen.index]
-                cost = chosen.trial.cost
-                placement = dataclasses.replace(
-                    placement,
-                    extra={**placement.extra, "rank": chosen.rank, "checked": frame.checked},
-                )
-                placements.append(placement)
+                saved.append(placements)
+                placements = list(tower)
                 placed.append(obj)
-                levels.append(Level(obj=obj, pose=placement.pose, support=cost.support))
+                cost = chosen.trial.cost
+                levels.append(Level(obj=obj, pose=cost.pose, support=cost.support))
                 if len(placements) > len(best):
                     best = tuple(placements)
                 continue
@@ -444,7 +499,7 @@ class VerifiedSearch:
                 break
             backtracks -= 1
             frames[-1].dead_ends.add(placed[-1].id)
-            placements.pop()
+            placements = saved.pop()
             placed.pop()
             levels.pop()
         if status is not Status.NO_VALID_CANDIDATE:
