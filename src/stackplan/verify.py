@@ -383,8 +383,8 @@ def _build(
             finished = True
 
         motions = []
-        for i, body in enumerate(bodies):
-            pose = world.pose(body)
+        poses = tuple(world.pose(body) for body in bodies)
+        for i, (body, pose) in enumerate(zip(bodies, poses, strict=True)):
             speed = _speed_mm_s(world, body)
             drop, rise, slide, turn, distance = (float(v) for v in worst[i])
             planned = placements[i].pose
@@ -412,7 +412,6 @@ def _build(
                 )
             )
         height = max((float(world.aabb(b)[1, 2]) for b in bodies), default=0.0)
-        poses = tuple(world.pose(b) for b in bodies)
     return _Build(motions=tuple(motions), height_m=height, poses=poses)
 
 
