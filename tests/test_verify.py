@@ -187,9 +187,9 @@ def test_bad_calls_raise_parameter_errors(box_set, box_stack_plan):
         verify_plan(plan, objects[:1])
     with pytest.raises(ParameterError, match="was given definition"):
         verify_plan(plan, objects[::-1])
-    with pytest.raises(ParameterError, match="displacement_mm must be positive"):
+    with pytest.raises(ParameterError, match="displacement_mm must be a positive number"):
         VerifyParams(displacement_mm=0.0)
-    with pytest.raises(ParameterError, match="trials must be >= 1"):
+    with pytest.raises(ParameterError, match="trials must be an integer >= 1"):
         VerifyParams(trials=0)
     with pytest.raises(ParameterError, match="definition must be"):
         VerifyParams(definition="mesh")

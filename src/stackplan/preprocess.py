@@ -36,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 import trimesh
 
-from stackplan import __version__
+from stackplan import __version__, paramcheck
 from stackplan.assets import ObjectSet, load_object_set, write_manifest, write_object_folder
 from stackplan.assets.objectdef import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from stackplan.errors import GeometryError, ParameterError, StackplanError
@@ -82,6 +82,7 @@ class ReconstructionParams:
     )
 
     def __post_init__(self) -> None:
+        paramcheck.typed(self)
         for key in ("voxel_m", "ground_threshold_m", "cluster_distance_m", "outlier_std_ratio"):
             value = getattr(self, key)
             if not np.isfinite(value) or value <= 0:
@@ -120,6 +121,7 @@ class PreprocessParams:
     reconstruction: ReconstructionParams = field(default_factory=ReconstructionParams)
 
     def __post_init__(self) -> None:
+        paramcheck.typed(self)
         if self.units not in ("m", "cm", "mm"):
             raise ParameterError(f"units must be m, cm or mm, got {self.units!r}")
         if not np.isfinite(self.density_kg_m3) or self.density_kg_m3 <= 0:

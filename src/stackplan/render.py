@@ -21,6 +21,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 from PIL.PngImagePlugin import PngInfo
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_bytes
@@ -90,6 +91,7 @@ class RenderParams:
     last_frame_ms: int = field(default=2500, metadata={"help": "GIF: finished tower, ms"})
 
     def __post_init__(self) -> None:
+        paramcheck.typed(self)
         if not (1 <= self.views <= 8):
             raise ParameterError(f"views must be in [1, 8], got {self.views}")
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -50,6 +49,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError, PlanFileError
 from stackplan.physics.clearance import push_clear
@@ -125,18 +125,15 @@ class VerifyParams:
     trials: int = field(default=20, metadata={"help": "noisy builds when noise is given"})
 
     def __post_init__(self) -> None:
-        if self.definition not in ("full", "convex"):
-            raise ParameterError(f"definition must be 'full' or 'convex', got {self.definition!r}")
-        for name in ("settle_s", "hold_s", "displacement_mm", "rotation_deg", "speed_mm_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be positive, got {value}")
-        for name in ("penetration_mm", "noise_mm", "noise_deg"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ParameterError(f"{name} must be >= 0, got {value}")
-        if self.trials < 1:
-            raise ParameterError(f"trials must be >= 1, got {self.trials}")
+        paramcheck.one_of(self, "definition", ("full", "convex"))
+        paramcheck.numbers(
+            self,
+            ("settle_s", "hold_s", "displacement_mm", "rotation_deg", "speed_mm_s"),
+            strict=True,
+        )
+        paramcheck.numbers(self, ("penetration_mm", "noise_mm", "noise_deg"))
+        paramcheck.integers(self, ("trials",), minimum=1)
+        paramcheck.typed(self)
 
     @property
     def noisy(self) -> bool:

@@ -69,7 +69,11 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
         (["--samples", "0"], r"n_samples must be an integer >= 1, got 0"),
         (["--param", "colour=blue"], r"planner 'verified': .*colour"),
         (["--param", "nonsense"], r"--param 'nonsense': expected KEY=VALUE"),
-        (["--sim-time-step-s", "5"], r"time_step_s must be in \(0, 0.1\], got 5.0"),
+        (["--sim-time-step-s", "5"], r"time_step_s must be a number in \(0, 0.1\], got 5.0"),
+        # --param values arrive as whatever JSON makes of them, or as text
+        (["--param", "backtracks=1.5"], r"backtracks must be an integer >= 0, got 1.5"),
+        (["--param", "noise_deg=abc"], r"noise_deg must be a number >= 0, got 'abc'"),
+        (["--param", "early_stop=1"], r"early_stop must be true or false, got 1"),
     ],
 )
 def test_bad_arguments_get_one_line_errors(box_set, tmp_path, capsys, args, message):
@@ -78,6 +82,22 @@ def test_bad_arguments_get_one_line_errors(box_set, tmp_path, capsys, args, mess
     assert len(err) == 1 and err[0].startswith("stackplan: error: ")
     assert re.search(message, err[0])
     assert not (tmp_path / "plan.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("param", "message"),
+    [
+        ("refine.iterations=1.5", r"refine\.iterations must be an integer >= 1, got 1\.5"),
+        ("beam_width=abc", r"search\.beam_width must be an integer >= 1, got 'abc'"),
+    ],
+)
+def test_bad_stable_parameters_name_their_stage(box_set, tmp_path, capsys, param, message):
+    out = tmp_path / "plan.json"
+    argv = ["plan", str(box_set.root), "--out", str(out), "--planner", "stable"]
+    assert main([*argv, "--no-progress", "--param", param]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(rf"^stackplan: error: stable planner: {message}$", err[0])
+    assert not out.exists()
 
 
 def test_missing_objects_folder(tmp_path, capsys):

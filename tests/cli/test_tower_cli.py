@@ -139,6 +139,21 @@ def test_bad_inputs_give_one_line_and_exit_2(capsys, tmp_path, plan_file, box_se
     assert not (tmp_path / "t.png").exists() and not (tmp_path / "t.glb").exists()
 
 
+def test_verify_names_the_plan_file_of_bad_simulation_parameters(capsys, tmp_path, plan_file):
+    path = plan_file([0.0, 0.0])
+    data = json.loads(path.read_text())
+    data["simulation"]["solver_iterations"] = "many"
+    path.write_text(json.dumps(data))
+    out = tmp_path / "report.json"
+    assert main(["verify", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"stackplan: error: {path}: bad simulation parameters "
+        "(solver_iterations must be an integer >= 1, got 'many')"
+    ]
+    assert not out.exists()
+
+
 def test_bad_options_of_render_and_export(capsys, tmp_path, plan_file):
     path = plan_file([0.0])
     assert main(["render", str(path)]) == 2
@@ -146,7 +161,7 @@ def test_bad_options_of_render_and_export(capsys, tmp_path, plan_file):
     assert main(["export", str(path), "--out", str(tmp_path / "tower.png")]) == 2
     assert "must end in .glb" in capsys.readouterr().err
     assert main(["verify", str(path), "--noise-mm", "-1"]) == 2
-    assert "noise_mm must be >= 0" in capsys.readouterr().err
+    assert "noise_mm must be a number >= 0" in capsys.readouterr().err
 
 
 def _installed_command() -> str:

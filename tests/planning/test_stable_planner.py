@@ -43,7 +43,7 @@ def test_registered_and_parameters_checked():
         make_planner("stable", {"bogus": 1})
     with pytest.raises(ParameterError, match="unknown weights parameter 'nope'"):
         make_planner("stable", {"weights": {"nope": 1}})
-    with pytest.raises(ParameterError, match="beam_width must be >= 1"):
+    with pytest.raises(ParameterError, match=r"search\.beam_width must be an integer >= 1, got 0"):
         StableParams.from_values(beam_width=0)
 
 

@@ -38,11 +38,11 @@ def test_registered_with_the_paper_and_its_own_parameters_checked():
     assert parameters["n_samples"] == 7 and parameters["noise_trials"] == 0
     with pytest.raises(ParameterError, match=r"unknown parameter.*bogus"):
         make_planner("verified", {"bogus": 1})
-    with pytest.raises(ParameterError, match="checks must be at least 1"):
+    with pytest.raises(ParameterError, match="checks must be an integer >= 1, got 0"):
         make_planner("verified", {"checks": 0})
-    with pytest.raises(ParameterError, match="min_standing must be in"):
+    with pytest.raises(ParameterError, match=r"min_standing must be a number in \[0, 1\], got 1"):
         make_planner("verified", {"min_standing": 1.5})
-    with pytest.raises(ParameterError, match="confirm_standing must be in"):
+    with pytest.raises(ParameterError, match=r"confirm_standing must be a number in \[0, 1\]"):
         make_planner("verified", {"confirm_standing": -0.1})
     with pytest.raises(ParameterError, match="confirm_trials must be an integer >= 0"):
         make_planner("verified", {"confirm_trials": 2.5})

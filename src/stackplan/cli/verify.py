@@ -16,7 +16,7 @@ from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_json, dumps_json
 from stackplan.planning.planfile import load_plan, load_plan_objects
-from stackplan.verify import VerifyParams, VerifyReport, verify_plan
+from stackplan.verify import VerifyParams, VerifyReport, simulation_from_plan, verify_plan
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -81,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     plan = load_plan(args.plan)
+    simulation_from_plan(plan, source=str(args.plan))  # a bad one is named with the file
     _, objects = load_plan_objects(plan, args.objects, source=str(args.plan))
     total = 1 + (params.trials if params.noisy else 0)
     with tqdm(total=total, unit="build", desc="verify", file=sys.stderr, leave=False) as bar:

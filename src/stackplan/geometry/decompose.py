@@ -16,6 +16,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import QhullError
 
+from stackplan import paramcheck
 from stackplan.errors import GeometryError, ParameterError
 
 log = logging.getLogger(__name__)
@@ -65,6 +66,7 @@ class DecompositionParams:
     decomposition_seed: int = field(default=0, metadata={"help": "seed of CoACD's search"})
 
     def __post_init__(self) -> None:
+        paramcheck.typed(self)
         if self.decomposer not in ("coacd", "vhacd"):
             raise ParameterError(f"decomposer must be 'coacd' or 'vhacd', got {self.decomposer!r}")
         for key in ("coacd_fine_threshold", "coacd_coarse_threshold"):

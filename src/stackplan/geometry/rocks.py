@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 import trimesh
 
+from stackplan import paramcheck
 from stackplan.errors import ParameterError
 
 RockKind = Literal["slab", "boulder", "elongated", "angular"]
@@ -71,6 +72,7 @@ class RockParams:
     )
 
     def __post_init__(self) -> None:
+        paramcheck.typed(self)
         if not 1 <= self.subdivisions <= 6:
             raise ParameterError(f"subdivisions must be in 1..6, got {self.subdivisions}")
         if self.bumps < 0 or self.facets < 0 or self.fractures < 0:
@@ -332,6 +334,7 @@ class SceneParams:
     )
 
     def __post_init__(self) -> None:
+        paramcheck.typed(self)
         kinds = self.kind_list()
         unknown = [k for k in kinds if k not in ROCK_KINDS]
         if not kinds or unknown:

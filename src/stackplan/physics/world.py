@@ -20,8 +20,9 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
-from stackplan.errors import ParameterError, PhysicsError
+from stackplan.errors import PhysicsError
 from stackplan.physics.pose import Pose
 
 Definition = Literal["convex", "full"]
@@ -61,16 +62,12 @@ class SimParams:
     polyhedral_contacts: bool = False
 
     def __post_init__(self) -> None:
-        if not (0 < self.time_step_s <= 0.1):
-            raise ParameterError(f"time_step_s must be in (0, 0.1], got {self.time_step_s}")
-        if self.gravity_m_s2 < 0:
-            raise ParameterError(f"gravity_m_s2 must be >= 0, got {self.gravity_m_s2}")
-        if self.solver_iterations < 1:
-            raise ParameterError(f"solver_iterations must be >= 1, got {self.solver_iterations}")
-        if not (0 <= self.collision_margin_m <= 0.01):
-            raise ParameterError(
-                f"collision_margin_m must be in [0, 0.01], got {self.collision_margin_m}"
-            )
+        paramcheck.numbers(self, ("time_step_s",), maximum=0.1, strict=True)
+        paramcheck.numbers(self, ("gravity_m_s2", "ground_friction"))
+        paramcheck.numbers(self, ("ground_restitution",), maximum=1.0)
+        paramcheck.integers(self, ("solver_iterations",), minimum=1)
+        paramcheck.numbers(self, ("collision_margin_m",), maximum=0.01)
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)

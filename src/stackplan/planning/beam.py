@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics.pose import Pose
@@ -114,13 +115,12 @@ class SearchParams:
     )
 
     def __post_init__(self) -> None:
-        for name in ("beam_width", "branch", "lookahead_simulated", "confirm_limit"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.lookahead < 0:
-            raise ParameterError(f"lookahead must be >= 0, got {self.lookahead}")
-        if self.max_layers is not None and self.max_layers < 1:
-            raise ParameterError(f"max_layers must be None or >= 1, got {self.max_layers}")
+        paramcheck.integers(
+            self, ("beam_width", "branch", "lookahead_simulated", "confirm_limit"), minimum=1
+        )
+        paramcheck.integers(self, ("lookahead",))
+        paramcheck.integers(self, ("max_layers",), minimum=1, optional=True)
+        paramcheck.typed(self)
 
 
 _GROUPS: dict[str, type] = {
@@ -202,8 +202,8 @@ def _apply(params: StableParams, values: Mapping[str, Any]) -> StableParams:
             raise ParameterError(f"stable planner: unknown {group} parameter {unknown[0]!r}")
         try:
             updated[group] = dataclasses.replace(getattr(params, group), **fields_)
-        except TypeError as exc:
-            raise ParameterError(f"stable planner: {exc}") from None
+        except ParameterError as exc:
+            raise ParameterError(f"stable planner: {group}.{exc}") from None
     return dataclasses.replace(params, **updated)
 
 

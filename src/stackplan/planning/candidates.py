@@ -33,8 +33,8 @@ from typing import Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
-from stackplan.errors import ParameterError
 from stackplan.planning.landing import HeightField, land, substack_tip_margins, tip_margin
 from stackplan.planning.polygons import chebyshev_centre, signed_margin
 from stackplan.planning.release import TowerState
@@ -122,23 +122,16 @@ class CandidateParams:
     )
 
     def __post_init__(self) -> None:
-        for name in ("poses_per_object", "yaws", "offsets", "simulated", "per_object"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.free_orientations < 0:
-            raise ParameterError(f"free_orientations must be >= 0, got {self.free_orientations}")
-        if not (self.offset_step_m > 0 and self.band_m > 0):
-            raise ParameterError("offset_step_m and band_m must be positive")
-        if not 0.0 <= self.tip_deg < 30.0:
-            raise ParameterError(f"tip_deg must be in [0, 30), got {self.tip_deg}")
-        if self.load_share < 0 or self.load_height_m < 0:
-            raise ParameterError("load_share and load_height_m must be >= 0")
-        if self.alignment not in ("level", "top", "both"):
-            raise ParameterError(
-                f"alignment must be 'level', 'top' or 'both', got {self.alignment!r}"
-            )
-        if self.predictor not in ("landing", "flat"):
-            raise ParameterError(f"predictor must be 'landing' or 'flat', got {self.predictor!r}")
+        paramcheck.integers(
+            self, ("poses_per_object", "yaws", "offsets", "simulated", "per_object"), minimum=1
+        )
+        paramcheck.integers(self, ("free_orientations",))
+        paramcheck.numbers(self, ("offset_step_m", "band_m"), strict=True)
+        paramcheck.numbers(self, ("tip_deg",), maximum=30.0, strict_maximum=True)
+        paramcheck.numbers(self, ("load_share", "load_height_m"))
+        paramcheck.one_of(self, "alignment", ("level", "top", "both"))
+        paramcheck.one_of(self, "predictor", ("landing", "flat"))
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)

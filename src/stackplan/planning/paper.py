@@ -21,6 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics.pose import Pose
@@ -167,69 +168,43 @@ class PaperParams:
     )
 
     def __post_init__(self) -> None:
-        def need(ok: bool, message: str) -> None:
-            if not ok:
-                raise ParameterError(message)
-
-        for name in (
-            "n_samples",
-            "lambda_steps",
-            "min_contacts",
-            "valid_max_steps",
-            "cost_steps",
-            "settle_steps",
-        ):
-            value = getattr(self, name)
-            need(
-                isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 1,
-                f"{name} must be an integer >= 1, got {value!r}",
+        paramcheck.integers(
+            self,
+            (
+                "n_samples",
+                "lambda_steps",
+                "min_contacts",
+                "valid_max_steps",
+                "cost_steps",
+                "settle_steps",
+            ),
+            minimum=1,
+        )
+        paramcheck.numbers(
+            self,
+            (
+                "epsilon_m",
+                "ke_stable_j",
+                "beta1",
+                "beta2",
+                "ground_half_width_m",
+                "settle_speed_m_s",
+                "settle_spin_rad_s",
+            ),
+            strict=True,
+        )
+        paramcheck.numbers(self, ("contact_distance_m",), minimum=-math.inf)
+        if self.valid_max_steps < self.lambda_steps:
+            raise ParameterError(
+                f"valid_max_steps ({self.valid_max_steps}) must be >= lambda_steps "
+                f"({self.lambda_steps})"
             )
-        for name in (
-            "epsilon_m",
-            "ke_stable_j",
-            "beta1",
-            "beta2",
-            "ground_half_width_m",
-            "settle_speed_m_s",
-            "settle_spin_rad_s",
-        ):
-            value = getattr(self, name)
-            need(
-                isinstance(value, int | float) and math.isfinite(value) and value > 0,
-                f"{name} must be a positive number, got {value!r}",
-            )
-        need(
-            isinstance(self.contact_distance_m, int | float)
-            and math.isfinite(self.contact_distance_m),
-            f"contact_distance_m must be a number, got {self.contact_distance_m!r}",
-        )
-        need(
-            self.valid_max_steps >= self.lambda_steps,
-            f"valid_max_steps ({self.valid_max_steps}) must be >= lambda_steps "
-            f"({self.lambda_steps})",
-        )
-        need(
-            self.stack_support in ("footprint", "contacts"),
-            f"stack_support must be 'footprint' or 'contacts', got {self.stack_support!r}",
-        )
-        need(
-            self.orientation in ("euler", "so3"),
-            f"orientation must be 'euler' or 'so3', got {self.orientation!r}",
-        )
-        need(
-            self.max_layers is None or (isinstance(self.max_layers, int) and self.max_layers >= 1),
-            f"max_layers must be None or an integer >= 1, got {self.max_layers!r}",
-        )
-        need(
-            isinstance(self.early_stop, bool),
-            f"early_stop must be true or false, got {self.early_stop!r}",
-        )
-        need(
-            isinstance(self.workers, int | np.integer)
-            and not isinstance(self.workers, bool)
-            and self.workers >= 0,
-            f"workers must be an integer >= 0 (0: all cores), got {self.workers!r}",
-        )
+        paramcheck.one_of(self, "stack_support", ("footprint", "contacts"))
+        paramcheck.one_of(self, "orientation", ("euler", "so3"))
+        paramcheck.integers(self, ("max_layers",), minimum=1, optional=True)
+        paramcheck.flags(self, ("early_stop",))
+        paramcheck.integers(self, ("workers",), minimum=0)
+        paramcheck.typed(self)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

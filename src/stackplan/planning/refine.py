@@ -16,6 +16,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
+from stackplan import paramcheck
 from stackplan.errors import ParameterError
 
 Scored = TypeVar("Scored")
@@ -49,17 +50,14 @@ class RefineParams:
     offset_m: float = field(default=0.006, metadata={"help": "initial offset standard deviation"})
 
     def __post_init__(self) -> None:
-        if self.refined < 0:
-            raise ParameterError(f"refined must be >= 0, got {self.refined}")
-        for name in ("iterations", "population", "elites"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"refine {name} must be >= 1, got {getattr(self, name)}")
+        paramcheck.integers(self, ("refined",))
+        paramcheck.integers(self, ("iterations", "population", "elites"), minimum=1)
         if self.elites > self.population:
             raise ParameterError(
-                f"refine elites ({self.elites}) must not exceed population ({self.population})"
+                f"elites ({self.elites}) must not exceed population ({self.population})"
             )
-        if not (self.yaw_deg >= 0 and self.offset_m >= 0):
-            raise ParameterError("refine yaw_deg and offset_m must be >= 0")
+        paramcheck.numbers(self, ("yaw_deg", "offset_m"))
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics import Body, Pose, SimParams, World
@@ -122,29 +123,27 @@ class ReleaseParams:
     )
 
     def __post_init__(self) -> None:
-        if self.definition not in ("convex", "full"):
-            raise ParameterError(f"definition must be 'convex' or 'full', got {self.definition!r}")
-        for name in ("max_steps", "check_every", "settle_checks"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("hold_steps", "screen_dynamic", "screen_hold_steps"):
-            if getattr(self, name) < 0:
-                raise ParameterError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in (
-            "gap_m",
-            "settle_linear_m_s",
-            "settle_angular_rad_s",
-            "hold_creep_m",
-            "max_shift_m",
-            "max_turn_deg",
-            "max_drop_m",
-            "max_rock_deg",
-            "contact_band_m",
-            "max_drift_m",
-            "max_drift_deg",
-        ):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"{name} must be positive, got {getattr(self, name)}")
+        paramcheck.one_of(self, "definition", ("convex", "full"))
+        paramcheck.integers(self, ("max_steps", "check_every", "settle_checks"), minimum=1)
+        paramcheck.integers(self, ("hold_steps", "screen_dynamic", "screen_hold_steps"))
+        paramcheck.numbers(
+            self,
+            (
+                "gap_m",
+                "settle_linear_m_s",
+                "settle_angular_rad_s",
+                "hold_creep_m",
+                "max_shift_m",
+                "max_turn_deg",
+                "max_drop_m",
+                "max_rock_deg",
+                "contact_band_m",
+                "max_drift_m",
+                "max_drift_deg",
+            ),
+            strict=True,
+        )
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)
@@ -212,24 +211,21 @@ class NoiseParams:
     )
 
     def __post_init__(self) -> None:
-        if self.max_steps < 1:
-            raise ParameterError(f"noise max_steps must be >= 1, got {self.max_steps}")
-        if self.trials < 0 or self.judged < 1:
-            raise ParameterError(
-                f"noise trials must be >= 0 and judged >= 1, got {self.trials}, {self.judged}"
-            )
-        if not 0.0 < self.min_standing <= 1.0:
-            raise ParameterError(f"min_standing must be in (0, 1], got {self.min_standing}")
-        for name in (
-            "noise_mm",
-            "noise_deg",
-            "max_rock_deg",
-            "max_travel_m",
-            "penetration_m",
-            "max_speed_m_s",
-        ):
-            if not getattr(self, name) >= 0:
-                raise ParameterError(f"{name} must be >= 0, got {getattr(self, name)}")
+        paramcheck.integers(self, ("max_steps", "judged"), minimum=1)
+        paramcheck.integers(self, ("trials",))
+        paramcheck.numbers(self, ("min_standing",), maximum=1.0, strict=True)
+        paramcheck.numbers(
+            self,
+            (
+                "noise_mm",
+                "noise_deg",
+                "max_rock_deg",
+                "max_travel_m",
+                "penetration_m",
+                "max_speed_m_s",
+            ),
+        )
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)

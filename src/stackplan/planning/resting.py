@@ -26,7 +26,8 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from stackplan.errors import GeometryError, ParameterError
+from stackplan import paramcheck
+from stackplan.errors import GeometryError
 from stackplan.planning.polygons import convex_hull_2d, polygon_area, signed_margin
 
 _BUNDLE_RAD = np.radians(3.0)  # upward hull faces closer than this propose one top plane
@@ -64,17 +65,13 @@ class RestingParams:
     )
 
     def __post_init__(self) -> None:
-        if self.max_poses < 1:
-            raise ParameterError(f"max_poses must be >= 1, got {self.max_poses}")
-        if not 0.0 <= self.min_probability < 1.0:
-            raise ParameterError(f"min_probability must be in [0, 1), got {self.min_probability}")
-        for name in ("base_tolerance_m", "top_tolerance_m"):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"{name} must be positive, got {getattr(self, name)}")
-        if not 0.0 < self.top_max_tilt_deg < 90.0:
-            raise ParameterError(
-                f"top_max_tilt_deg must be in (0, 90), got {self.top_max_tilt_deg}"
-            )
+        paramcheck.integers(self, ("max_poses",), minimum=1)
+        paramcheck.numbers(self, ("min_probability",), maximum=1.0, strict_maximum=True)
+        paramcheck.numbers(self, ("base_tolerance_m", "top_tolerance_m"), strict=True)
+        paramcheck.numbers(
+            self, ("top_max_tilt_deg",), maximum=90.0, strict=True, strict_maximum=True
+        )
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)

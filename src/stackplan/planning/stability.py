@@ -41,11 +41,11 @@ which candidates are worth simulating.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from stackplan.errors import ParameterError
+from stackplan import paramcheck
 from stackplan.planning.polygons import chebyshev_centre, signed_margin
 from stackplan.planning.resting import SurfacePatch
 
@@ -78,18 +78,18 @@ class StabilityWeights:
     )
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if not np.isfinite(value) or value < 0:
-                raise ParameterError(f"stability weight {name} must be >= 0, got {value}")
-        for name in (
-            "margin_scale_m",
-            "shift_scale_m",
-            "rock_scale_deg",
-            "top_radius_m",
-            "top_max_tilt_deg",
-        ):
-            if getattr(self, name) <= 0:
-                raise ParameterError(f"{name} must be positive, got {getattr(self, name)}")
+        paramcheck.numbers(self, [f.name for f in fields(self)])
+        paramcheck.numbers(
+            self,
+            (
+                "margin_scale_m",
+                "shift_scale_m",
+                "rock_scale_deg",
+                "top_radius_m",
+                "top_max_tilt_deg",
+            ),
+            strict=True,
+        )
 
 
 @dataclass(frozen=True)

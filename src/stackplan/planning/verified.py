@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics.pose import Pose
@@ -170,46 +171,29 @@ class CheckParams:
     )
 
     def __post_init__(self) -> None:
-        for name in (
-            "resting_poses",
-            "resting_yaws",
-            "checks",
-            "noise_trials",
-            "backtracks",
-            "confirm_trials",
-        ):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ParameterError(f"{name} must be an integer >= 0, got {value!r}")
-        if self.checks < 1:
-            raise ParameterError(f"checks must be at least 1, got {self.checks}")
+        paramcheck.integers(
+            self,
+            ("resting_poses", "resting_yaws", "noise_trials", "backtracks", "confirm_trials"),
+            minimum=0,
+        )
+        paramcheck.integers(self, ("checks",), minimum=1)
         if self.resting_poses and not self.resting_yaws:
             raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
-        for name in (
-            "size_weight",
-            "top_weight",
-            "noise_mm",
-            "noise_deg",
-            "offset_radius",
-            "rest_speed_mm_s",
-        ):
-            value = getattr(self, name)
-            if not (_is_number(value) and math.isfinite(value) and value >= 0):
-                raise ParameterError(f"{name} must be a number >= 0, got {value!r}")
-        for name in ("settle_s", "hold_s"):
-            value = getattr(self, name)
-            if not (_is_number(value) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be a positive number, got {value!r}")
-        for name in ("min_standing", "confirm_standing"):
-            value = getattr(self, name)
-            if not (_is_number(value) and 0.0 <= value <= 1.0):
-                raise ParameterError(f"{name} must be in [0, 1], got {value!r}")
-        if not isinstance(self.retarget, bool):
-            raise ParameterError(f"retarget must be true or false, got {self.retarget!r}")
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
+        paramcheck.numbers(
+            self,
+            (
+                "size_weight",
+                "top_weight",
+                "noise_mm",
+                "noise_deg",
+                "offset_radius",
+                "rest_speed_mm_s",
+            ),
+        )
+        paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
+        paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
+        paramcheck.flags(self, ("retarget",))
+        paramcheck.typed(self)
 
 
 @dataclass(frozen=True)
