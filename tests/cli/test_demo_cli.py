@@ -57,6 +57,12 @@ def test_demo_writes_every_output_and_prints_the_summary(capsys, tmp_path, quick
     printed = capsys.readouterr().out
     assert "objects in the tower : 2" in printed
     assert "stands               : yes" in printed
+    # verified as the benchmark verifies: nominally and under a robot's placement errors
+    rate = report["standing_rate"]
+    assert len(report["trials"]) == 10 and report["parameters"]["noise_deg"] == 2.0
+    assert f"standing rate        : {rate:.2f} with placement noise 2 mm, 2 deg (10 trials)" in (
+        printed
+    )
     assert str(out / "tower.png") in printed and "total" in printed
     assert (out / "summary.txt").read_text().strip() == printed.strip()
 
@@ -92,11 +98,15 @@ def test_a_failing_stage_leaves_the_output_folder_untouched(monkeypatch, tmp_pat
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".demo-out")]
 
 
-def test_demo_with_placement_noise_reports_the_standing_rate(capsys, tmp_path, quick_demo):
+def test_demo_placement_noise_is_an_option(capsys, tmp_path, quick_demo):
     out = tmp_path / "demo-out"
-    argv = ["demo", "--out", str(out), "--no-gif", "--noise-mm", "1", "--trials", "2"]
-    assert main(argv) == 0
+    argv = ["demo", "--out", str(out), "--no-gif", "--noise-mm", "1", "--noise-deg", "0"]
+    assert main([*argv, "--trials", "2"]) == 0
     assert "standing rate        : 1.00 with placement noise 1 mm, 0 deg (2 trials)" in (
         capsys.readouterr().out
     )
     assert json.loads((out / "verify.json").read_text())["standing_rate"] == 1.0
+    nominal = ["demo", "--out", str(out), "--no-gif", "--noise-mm", "0", "--noise-deg", "0"]
+    assert main(nominal) == 0
+    assert "standing rate" not in capsys.readouterr().out
+    assert json.loads((out / "verify.json").read_text())["standing_rate"] is None

@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 import types
 import typing
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any, Literal, get_args, get_origin
 
 from stackplan.errors import ParameterError
@@ -22,13 +22,17 @@ def add_dataclass_arguments(
     *,
     prefix: str = "",
     exclude: Iterable[str] = (),
+    defaults: Mapping[str, Any] | None = None,
 ) -> None:
     """Add one ``--flag`` per field of the frozen dataclass ``cls`` (defaults from the class).
 
     Field metadata ``help`` becomes the flag's help text. Supported field types: int, float,
     str, bool (``--flag/--no-flag``) and ``Literal[...]`` (choices). Every flag defaults to
-    ``None`` so :func:`dataclass_from_args` keeps the dataclass's own defaults.
+    ``None`` so :func:`dataclass_from_args` keeps the dataclass's own defaults, or the
+    command's own ``defaults`` (by field name; pass the same to :func:`dataclass_from_args`),
+    which the help text then shows.
     """
+    defaults = dict(defaults or {})
     hints = typing.get_type_hints(cls)
     skip = set(exclude)
     for field in dataclasses.fields(cls):
@@ -36,6 +40,7 @@ def add_dataclass_arguments(
             continue
         kind = hints[field.name]
         default = field.default if field.default is not dataclasses.MISSING else None
+        default = defaults.get(field.name, default)
         help_text = field.metadata.get("help", "")
         help_text = f"{help_text} (default: {default})" if help_text else f"default: {default}"
         flag = _flag(prefix, field.name)
@@ -57,9 +62,17 @@ def add_dataclass_arguments(
         # other field types (nested dataclasses, tuples) are not exposed as flags
 
 
-def dataclass_from_args(cls: type, args: argparse.Namespace, *, prefix: str = "", **overrides: Any):
-    """Build ``cls`` from the flags :func:`add_dataclass_arguments` added (None keeps defaults)."""
-    values: dict[str, Any] = {}
+def dataclass_from_args(
+    cls: type,
+    args: argparse.Namespace,
+    *,
+    prefix: str = "",
+    defaults: Mapping[str, Any] | None = None,
+    **overrides: Any,
+):
+    """Build ``cls`` from the flags :func:`add_dataclass_arguments` added (None keeps the
+    ``defaults`` given, else the dataclass's own); ``overrides`` win over both."""
+    values: dict[str, Any] = dict(defaults or {})
     for field in dataclasses.fields(cls):
         dest = prefix.replace("-", "_") + field.name
         value = getattr(args, dest, None)

@@ -41,6 +41,9 @@ from stackplan.render import (
 from stackplan.verify import VerifyParams, verify_plan
 
 DEFAULT_OUT = Path("stackplan-demo")
+#: The demo verifies as the benchmark does: nominally, then 10 builds with 2 mm / 2 degree
+#: placement errors (a robot's), so its summary says how robust the tower is.
+VERIFY_DEFAULTS = {"noise_mm": 2.0, "noise_deg": 2.0, "trials": 10}
 #: The file that marks a folder as a demo's output (so a rerun may replace it).
 MARKER = "demo.json"
 
@@ -71,7 +74,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-gif", dest="gif", action="store_false", help="skip the build animation"
     )
-    add_dataclass_arguments(parser.add_argument_group("verification"), VerifyParams)
+    add_dataclass_arguments(
+        parser.add_argument_group("verification (--noise-mm 0 --noise-deg 0: nominal only)"),
+        VerifyParams,
+        defaults=VERIFY_DEFAULTS,
+    )
     parser.set_defaults(func=run)
 
 
@@ -139,7 +146,7 @@ def summary_lines(data: dict[str, Any], stages: list[tuple[str, float, str]]) ->
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
-    verify_params = dataclass_from_args(VerifyParams, args)
+    verify_params = dataclass_from_args(VerifyParams, args, defaults=VERIFY_DEFAULTS)
     render_params = RenderParams()
     out: Path = args.out
     _check_out(out)
