@@ -160,6 +160,38 @@ def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
     assert noisy_heights == [4, 4, 3, 3, 2, 2, 2, 2, 2]
 
 
+def test_a_base_that_fails_its_confirmation_is_not_the_base(shrinking_boxes, monkeypatch):
+    """The confirmation never drops the last object; with ``confirm_base`` a base that passes
+    the layer's noisy builds but not the confirmation's share is refused when it is checked."""
+    import stackplan.verify
+
+    real = stackplan.verify.build_stands
+    b0_builds = []
+
+    def b0_tips_now_and_then(placements, *args, errors=None, **kwargs):
+        # b0 alone, in any pose, falls in the 5th and 6th of every ten noisy builds: it passes
+        # a layer's four and fails the confirmation's share (at most one of ten may fall)
+        if errors is not None and len(placements) == 1 and placements[0].object_id == "b0":
+            b0_builds.append(1)
+            return len(b0_builds) % 10 not in (5, 6)
+        return real(placements, *args, errors=errors, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", b0_tips_now_and_then)
+    quick = {**QUICK, "checks": 8}  # more than b0's 5 candidates
+    unconfirmed = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert unconfirmed.object_ids[0] == "b0" and len(b0_builds) == 4
+    b0_builds.clear()
+    confirmed = run_planner(
+        shrinking_boxes,
+        planner="verified",
+        parameters={**quick, "confirm_base": True},
+        seed=0,
+    )
+    assert confirmed.count >= 1 and confirmed.object_ids[0] != "b0"
+    # each check of b0: four builds, then the confirmation's until its second failure
+    assert len(b0_builds) % 10 == 6
+
+
 def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan):
     boxes = list(box_set)
     centred = box_stack_plan([0.0, 0.0, 0.0])
@@ -236,5 +268,7 @@ def test_retargeted_plans_rest_where_verify_builds_them(rock_set):
 
 
 def test_retarget_must_be_a_switch():
+    with pytest.raises(ParameterError, match="confirm_base must be true or false, got 'no'"):
+        make_planner("verified", {"confirm_base": "no"})
     with pytest.raises(ParameterError, match="retarget must be true or false, got 1"):
         make_planner("verified", {"retarget": 1})

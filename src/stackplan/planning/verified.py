@@ -26,7 +26,8 @@ changes what counts as valid and what happens when the best candidate is not:
    next standing candidate of that layer (another object) is placed instead, at most
    ``backtracks`` times; the search keeps the tallest tower found.
 5. **Confirmation.** The tallest tower is built ``confirm_trials`` more times under the same
-   noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped.
+   noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped (never
+   the base; ``confirm_base`` confirms a base when it is checked).
 
 With ``retarget`` (off by default) a checked tower's targets become the poses its objects rest
 at in the nominal build, when the tower also stands built at those, and each new candidate is
@@ -125,6 +126,12 @@ class CheckParams:
         The tallest tower found is built ``confirm_trials`` more times under the same noise;
         while fewer than ``confirm_standing`` of them stand, its top object is dropped (0: no
         confirmation). A few noisy builds per layer let a fragile tower through by luck.
+    confirm_base : bool
+        The confirmation never drops the last object, so a plan may be a single fragile stone.
+        With this, a base candidate must also stand in ``confirm_standing`` of
+        ``confirm_trials`` noisy builds when it is checked (cheap: one object), or the next
+        candidate is tried. Off by default: on the benchmark's rocks it made every plan robust
+        but stacked fewer stones on 10 (``docs/planners.md``).
     retarget : bool
         A checked tower's targets become the poses its objects rest at in its nominal build,
         when it stands built at those too, and each candidate is placed on the object below
@@ -166,6 +173,9 @@ class CheckParams:
     confirm_standing: float = field(
         default=0.9, metadata={"help": "share of them that must stand, or its top is dropped"}
     )
+    confirm_base: bool = field(
+        default=False, metadata={"help": "a base is confirmed when it is checked"}
+    )
     retarget: bool = field(
         default=False, metadata={"help": "targets become the poses the built tower rests at"}
     )
@@ -192,7 +202,7 @@ class CheckParams:
         )
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
-        paramcheck.flags(self, ("retarget",))
+        paramcheck.flags(self, ("confirm_base", "retarget"))
         paramcheck.typed(self)
 
 
@@ -315,6 +325,12 @@ class VerifiedSearch:
                 tower = moved
         if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
             return None
+        if len(tower) == 1 and self.check.confirm_base:
+            # the confirmation never drops the base, so it is confirmed here
+            if not self.stands_noisy(
+                tower, objects, self.check.confirm_trials, self.check.confirm_standing
+            ):
+                return None
         return tower
 
     def stands_noisy(
