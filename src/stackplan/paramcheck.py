@@ -21,19 +21,21 @@ import math
 import numbers as _numbers
 import types
 import typing
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from stackplan.errors import ParameterError
 
-__all__ = ["flags", "integers", "numbers", "one_of", "typed"]
+__all__ = ["flags", "integers", "is_integer", "is_number", "numbers", "one_of", "typed"]
 
 
 def is_integer(value: object) -> bool:
+    """A Python or numpy integer, not ``True`` or ``False``."""
     return isinstance(value, _numbers.Integral) and not isinstance(value, bool)
 
 
 def is_number(value: object) -> bool:
+    """An integer or a finite float (not ``True`` or ``False``)."""
     return (
         isinstance(value, _numbers.Real)
         and not isinstance(value, bool)
@@ -121,16 +123,19 @@ def typed(owner: object, *, prefix: str = "") -> None:
         value = getattr(owner, name)
         if optional and value is None:
             continue
-        ok = {
-            int: is_integer,
-            float: is_number,
-            bool: lambda v: isinstance(v, bool),
-            str: lambda v: isinstance(v, str),
-        }[kind](value)
-        if not ok:
-            what = {int: "an integer", float: "a number", bool: "true or false", str: "text"}
+        accepts, what = _TYPES[kind]
+        if not accepts(value):
             none = "None or " if optional else ""
-            raise ParameterError(f"{prefix}{name} must be {none}{what[kind]}, got {value!r}")
+            raise ParameterError(f"{prefix}{name} must be {none}{what}, got {value!r}")
+
+
+#: For each simple annotation: what a value must pass, and how the message calls it.
+_TYPES: dict[type, tuple[Callable[[object], bool], str]] = {
+    int: (is_integer, "an integer"),
+    float: (is_number, "a number"),
+    bool: (lambda value: isinstance(value, bool), "true or false"),
+    str: (lambda value: isinstance(value, str), "text"),
+}
 
 
 @functools.cache
