@@ -16,6 +16,7 @@ import numpy as np
 
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
+from stackplan.paramcheck import is_integer
 from stackplan.physics.world import SimParams
 from stackplan.planning.base import PlanResult, ProgressCallback
 from stackplan.planning.planfile import Plan
@@ -49,7 +50,7 @@ def select_objects(
             raise ParameterError(f"object_ids repeats {', '.join(duplicates)}")
         return object_set.subset(ids)
     if n_objects is not None:
-        if isinstance(n_objects, bool) or not isinstance(n_objects, int | np.integer):
+        if not is_integer(n_objects):
             raise ParameterError(f"n_objects must be an integer, got {n_objects!r}")
         if not 1 <= n_objects <= len(object_set):
             raise ParameterError(
@@ -96,7 +97,7 @@ def run_planner(
     Plan
         Same inputs and seed give identical placements.
     """
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+    if not is_integer(seed) or seed < 0:
         raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
     simulation = simulation or SimParams()
     subset_rng, plan_rng = np.random.default_rng(int(seed)).spawn(2)
