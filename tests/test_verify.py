@@ -202,3 +202,15 @@ def test_simulation_parameters_come_from_the_plan(box_stack_plan):
     broken = dataclasses.replace(plan, simulation={"time_step_s": -1.0})
     with pytest.raises(PlanFileError, match="bad simulation parameters"):
         simulation_from_plan(broken)
+
+
+def test_verify_reads_the_plans_simulation_once(box_set, box_stack_plan, caplog):
+    plan = box_stack_plan([0.0])
+    custom = dataclasses.replace(plan, simulation={"future_key": 1})
+    with caplog.at_level("WARNING", logger="stackplan"):
+        verify_plan(custom, objects_of(custom, box_set), source="p.json")
+    warnings = [r.getMessage() for r in caplog.records if "future_key" in r.getMessage()]
+    assert warnings == ["p.json: ignoring unknown simulation keys future_key"]
+    broken = dataclasses.replace(plan, simulation={"time_step_s": -1.0})
+    with pytest.raises(PlanFileError, match=r"^p\.json: bad simulation parameters"):
+        verify_plan(broken, objects_of(broken, box_set), source="p.json")

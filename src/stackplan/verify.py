@@ -473,6 +473,7 @@ def verify_plan(
     *,
     rng: np.random.Generator | int | None = None,
     progress: VerifyProgress | None = None,
+    source: str = "plan",
 ) -> VerifyReport:
     """Build ``plan`` in physics as a robot would and judge whether the tower stands.
 
@@ -487,7 +488,10 @@ def verify_plan(
         Source of the placement errors; an int is a seed (written into the report). Required
         when ``params`` asks for noise.
     progress : callable, optional
-        ``progress(done, total)`` after the nominal build and after each noisy trial.
+        ``progress(done, total)`` once the inputs are checked (``done`` 0), after the
+        nominal build and after each noisy trial.
+    source : str
+        How errors in the plan's simulation parameters name the plan (its path, say).
 
     Returns
     -------
@@ -506,8 +510,10 @@ def verify_plan(
     if params.noisy and rng is None:
         raise ParameterError("placement noise needs a random generator or seed")
     generator = np.random.default_rng(rng if rng is not None else 0)
-    simulation = simulation_from_plan(plan)
+    simulation = simulation_from_plan(plan, source=source)
     total = 1 + (params.trials if params.noisy else 0)
+    if progress is not None:
+        progress(0, total)
     started = time.perf_counter()
 
     nominal = _build(plan.placements, objects, params, simulation)

@@ -227,6 +227,10 @@ def test_stackplan_plan_with_workers_writes_the_serial_plan(box_set, tmp_path):
 def test_workers_are_checked():
     assert resolve_workers(3) == 3
     assert resolve_workers(0) >= 1
+    assert type(resolve_workers(np.int64(2))) is int
+    for bad in (-1, 1.5, True, "2"):
+        with pytest.raises(ParameterError, match="workers must be an integer >= 0"):
+            resolve_workers(bad)  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="workers must be an integer >= 0"):
         resolve_workers(-1)
     with pytest.raises(ParameterError, match="workers must be an integer >= 0"):

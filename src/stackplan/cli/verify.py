@@ -16,7 +16,7 @@ from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_json, dumps_json
 from stackplan.planning.planfile import load_plan, load_plan_objects
-from stackplan.verify import VerifyParams, VerifyReport, simulation_from_plan, verify_plan
+from stackplan.verify import VerifyParams, VerifyReport, verify_plan
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -81,16 +81,23 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     plan = load_plan(args.plan)
-    simulation_from_plan(plan, source=str(args.plan))  # a bad one is named with the file
     _, objects = load_plan_objects(plan, args.objects, source=str(args.plan))
-    total = 1 + (params.trials if params.noisy else 0)
-    with tqdm(total=total, unit="build", desc="verify", file=sys.stderr, leave=False) as bar:
+    bars: list[tqdm] = []  # opened once verify_plan has checked the plan, so errors print alone
 
-        def progress(done: int, _total: int) -> None:
-            bar.n = done
-            bar.refresh()
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bar = tqdm(total=total, unit="build", desc="verify", file=sys.stderr, leave=False)
+            bars.append(bar)
+        bars[0].n = done
+        bars[0].refresh()
 
-        report = verify_plan(plan, objects, params, rng=args.seed, progress=progress)
+    try:
+        report = verify_plan(
+            plan, objects, params, rng=args.seed, progress=progress, source=str(args.plan)
+        )
+    finally:
+        for bar in bars:
+            bar.close()
     data = report.to_dict()
     data["plan"]["path"] = str(args.plan)
     if args.out is not None:

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError, StackplanError
+from stackplan.paramcheck import is_integer
 from stackplan.physics.world import SimParams, World
 
 if TYPE_CHECKING:
@@ -90,13 +91,13 @@ class ObjectEvaluator(Protocol):
 
 def resolve_workers(workers: int) -> int:
     """``workers`` as a process count: 0 means one per core this process may use."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+    if not (is_integer(workers) and workers >= 0):
         raise ParameterError(f"workers must be an integer >= 0 (0: all cores), got {workers!r}")
     if workers == 0:
         if hasattr(os, "sched_getaffinity"):
             return len(os.sched_getaffinity(0))
         return os.cpu_count() or 1
-    return workers
+    return int(workers)
 
 
 def _evaluate(task: ObjectTask, world: World, params: PaperParams, on_trial=None) -> list[Trial]:
