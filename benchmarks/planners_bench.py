@@ -8,15 +8,16 @@ by ``stackplan verify``, without and with placement noise. Three sweeps:
   (the issue's time reference), the default planner (``verified`` with its default of one
   backtrack, ``verified-b1``: the paper's candidates judged by verify's build in the loop),
   the same without backtracking (``verified-b0``) and with four (``verified-b4``), the
-  stability planner (``stable``) and the flat-stones settings (``verified-flat``:
-  ``retarget`` and ``size_weight`` 3);
+  stability planner (``stable``) and the flat-stones settings forced on rocks
+  (``verified-flat``: ``stones`` ``"flat"``);
 * ``planners25``: subsets of 25 rocks (``--sets25``), the same six planners;
 * ``ablation`` (with ``--ablation verified|stable``): the rungs of that planner, each adding
   one idea, on the first ``--ablation-sets`` subsets of 10;
 * ``flat10`` (with ``--flat-sets N``): N subsets of 10 of a set of slabs only (``stackplan
   rocks --count 20 --seed 3 --kinds slab --ground``, or ``--flat-objects DIR``), greedy-30,
-  ``verified`` with one and four backtracks, with ``retarget`` (``verified-rt``) and
-  ``verified-flat``: how far the planners go where the stones offer flat tops.
+  ``verified`` with one and four backtracks (both take the flat-stones settings there by
+  themselves) and with the rocks' settings forced (``verified-rocks``): how far the planners
+  go where the stones offer flat tops.
 
 It prints one table (median and mean tower count, verify standing rate without noise and the
 mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
@@ -63,18 +64,19 @@ MAIN = (
     PlannerEntry("verified", "verified-b0", {"backtracks": 0}),
     PlannerEntry("verified", "verified-b4", {"backtracks": 4}),
     PlannerEntry("stable", "stable", {}),
-    # the flat-stones settings (retargeting and large stones low), on rocks too
-    PlannerEntry("verified", "verified-flat", {"retarget": True, "size_weight": 3.0}),
+    # the flat-stones settings (re-targeting, large stones low, drops over the centre),
+    # forced on rocks
+    PlannerEntry("verified", "verified-flat", {"stones": "flat"}),
 )
 
 
-#: Flat stones: the planners that matter on a set of slabs only, and retargeting alone.
+#: Flat stones: the planners that matter on a set of slabs only. There the default takes the
+#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings.
 FLAT = (
     MAIN[0],
     MAIN[1],
     MAIN[3],
-    PlannerEntry("verified", "verified-rt", {"retarget": True}),
-    MAIN[5],
+    PlannerEntry("verified", "verified-rocks", {"stones": "rocks"}),
 )
 FLAT_SEED = 3
 FLAT_COUNT = 20

@@ -49,6 +49,11 @@ def test_numbers_are_finite_and_the_message_gives_the_range():
     for options, value, wanted in cases:
         with pytest.raises(ParameterError, match=rf"^scale must be {wanted}, got "):
             paramcheck.numbers(Knobs(scale=value), ("scale",), **options)
+    paramcheck.numbers(Knobs(scale=None), ("scale",), optional=True)
+    with pytest.raises(ParameterError, match=r"^scale must be None or a number >= 0, got -1$"):
+        paramcheck.numbers(Knobs(scale=-1), ("scale",), optional=True)
+    with pytest.raises(ParameterError, match=r"^scale must be a number >= 0, got None$"):
+        paramcheck.numbers(Knobs(scale=None), ("scale",))
 
 
 def test_choices_flags_and_prefix():
@@ -58,6 +63,9 @@ def test_choices_flags_and_prefix():
         paramcheck.one_of(Knobs(mode="quick"), "mode", ("fast", "slow", "exact"))
     with pytest.raises(ParameterError, match=r"^on must be true or false, got 'yes'$"):
         paramcheck.flags(Knobs(on="yes"), ("on",))
+    paramcheck.flags(Knobs(on=None), ("on",), optional=True)
+    with pytest.raises(ParameterError, match=r"^on must be true, false or None, got 1$"):
+        paramcheck.flags(Knobs(on=1), ("on",), optional=True)
     with pytest.raises(ParameterError, match=r"^noise\.count must be an integer >= 0, got -1$"):
         paramcheck.integers(Knobs(count=-1), ("count",), prefix="noise.")
 

@@ -69,21 +69,26 @@ def numbers(
     maximum: float | None = None,
     strict: bool = False,
     strict_maximum: bool = False,
+    optional: bool = False,
     prefix: str = "",
 ) -> None:
     """Each field of ``names`` is a finite number >= ``minimum`` (> with ``strict``) and, when
-    ``maximum`` is given, <= ``maximum`` (< with ``strict_maximum``)."""
+    ``maximum`` is given, <= ``maximum`` (< with ``strict_maximum``); or ``None`` when
+    ``optional``."""
     for name in names:
         value = getattr(owner, name)
+        if optional and value is None:
+            continue
         ok = is_number(value)
         if ok:
             ok = value > minimum if strict else value >= minimum
         if ok and maximum is not None:
             ok = value < maximum if strict_maximum else value <= maximum
         if not ok:
+            none = "None or " if optional else ""
             raise ParameterError(
-                f"{prefix}{name} must be {_describe(minimum, maximum, strict, strict_maximum)}, "
-                f"got {value!r}"
+                f"{prefix}{name} must be {none}"
+                f"{_describe(minimum, maximum, strict, strict_maximum)}, got {value!r}"
             )
 
 
@@ -108,12 +113,15 @@ def one_of(owner: object, name: str, choices: Sequence[str], *, prefix: str = ""
         raise ParameterError(f"{prefix}{name} must be {listed}, got {value!r}")
 
 
-def flags(owner: object, names: Iterable[str], *, prefix: str = "") -> None:
-    """Each field of ``names`` is ``True`` or ``False``."""
+def flags(owner: object, names: Iterable[str], *, optional: bool = False, prefix: str = "") -> None:
+    """Each field of ``names`` is ``True`` or ``False`` (or ``None`` when ``optional``)."""
     for name in names:
         value = getattr(owner, name)
+        if optional and value is None:
+            continue
         if not isinstance(value, bool):
-            raise ParameterError(f"{prefix}{name} must be true or false, got {value!r}")
+            choices = "true, false or None" if optional else "true or false"
+            raise ParameterError(f"{prefix}{name} must be {choices}, got {value!r}")
 
 
 def typed(owner: object, *, prefix: str = "") -> None:

@@ -443,11 +443,21 @@ def settled_poses(
     objects: Sequence[ObjectDef],
     params: VerifyParams,
     simulation: SimParams,
+    *,
+    rest_speed_mm_s: float = 0.0,
 ) -> tuple[Pose, ...] | None:
     """Where every object of the tower ends in its nominal build (:func:`verify_plan`'s, the
     full times), or ``None`` when that build does not stand. A planner that re-targets its
-    plan to these poses plans on the tower as it stands, not as it was planned."""
-    build = _build(placements, objects, params, simulation, stop_on_failure=True)
+    plan to these poses plans on the tower as it stands, not as it was planned. A positive
+    ``rest_speed_mm_s`` moves on once the tower is at rest, as in :func:`build_stands`."""
+    build = _build(
+        placements,
+        objects,
+        params,
+        simulation,
+        stop_on_failure=True,
+        rest_speed_mm_s=rest_speed_mm_s,
+    )
     return build.poses if build.stands(len(placements)) else None
 
 

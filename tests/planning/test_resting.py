@@ -6,9 +6,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from stackplan.errors import ParameterError
+from stackplan.errors import GeometryError, ParameterError
 from stackplan.geometry.massprops import principal_frame
-from stackplan.planning.resting import RestingParams, resting_poses, stable_faces, top_patch
+from stackplan.planning.resting import (
+    RestingParams,
+    flatness,
+    resting_poses,
+    stable_faces,
+    top_patch,
+)
 
 
 def _object_frame(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
@@ -112,3 +118,15 @@ def test_free_poses_are_random_orientations_described_like_resting_poses():
         np.testing.assert_array_equal(a.rotation_xyzw, b.rotation_xyzw)
     # a tilted box is not stable on a plane: its base is an edge or a corner
     assert all(p.base_margin_m <= 1e-9 for p in first)
+
+
+def test_flatness_is_high_for_a_slab_low_for_a_ball_and_free_of_scale():
+    box = _object_frame(trimesh.creation.box([0.2, 0.1, 0.05]))
+    # lying flat: base and top each hold a circle of 5 cm; the volume's cube root is 10 cm
+    assert flatness(resting_poses(box), box.volume) == pytest.approx(0.5, abs=1e-6)
+    big = _object_frame(trimesh.creation.box([0.6, 0.3, 0.15]))
+    assert flatness(resting_poses(big), big.volume) == pytest.approx(0.5, abs=1e-6)
+    ball = _object_frame(trimesh.creation.icosphere(subdivisions=2, radius=0.05))
+    assert flatness(resting_poses(ball), ball.volume) < 0.1
+    with pytest.raises(GeometryError, match="positive volume"):
+        flatness(resting_poses(box), 0.0)

@@ -11,6 +11,7 @@ from stackplan.physics import SimParams
 from stackplan.planning.api import run_planner
 from stackplan.planning.planfile import resolve_plan_objects
 from stackplan.planning.registry import make_planner
+from stackplan.planning.verified import FLAT_STONE, choose_stones, object_poses
 from stackplan.verify import VerifyParams, build_stands, placement_errors, verify_plan
 
 #: Short settling windows (the paper's logic), few samples: whole searches in seconds.
@@ -270,5 +271,45 @@ def test_retargeted_plans_rest_where_verify_builds_them(rock_set):
 def test_retarget_must_be_a_switch():
     with pytest.raises(ParameterError, match="confirm_base must be true or false, got 'no'"):
         make_planner("verified", {"confirm_base": "no"})
-    with pytest.raises(ParameterError, match="retarget must be true or false, got 1"):
+    with pytest.raises(ParameterError, match="retarget must be true, false or None, got 1"):
         make_planner("verified", {"retarget": 1})
+
+
+def test_auto_takes_boxes_for_flat_stones_and_balls_for_rocks(shrinking_boxes, make_set):
+    planner = make_planner("verified", {})
+    poses = object_poses(shrinking_boxes.objects)
+    kind, record = choose_stones(shrinking_boxes.objects, planner.check, poses)
+    assert kind == "flat" and record["flat_objects"] == ["b0", "b1", "b2", "b3"]
+    balls = make_set({f"s{i}": trimesh.creation.icosphere(2, 0.03 + 0.01 * i) for i in range(3)})
+    kind, record = choose_stones(balls.objects, planner.check, object_poses(balls.objects))
+    assert kind == "rocks" and record["flat_objects"] == []
+    assert all(v < FLAT_STONE for v in record["flatness"].values())
+    forced = make_planner("verified", {"stones": "rocks"}).check
+    assert choose_stones(shrinking_boxes.objects, forced, poses)[0] == "rocks"
+
+
+def test_the_kind_of_stone_sets_only_the_parameters_left_unset():
+    check = make_planner("verified", {"size_weight": 1.0}).check
+    flat = check.for_stones("flat")
+    assert (flat.size_weight, flat.offset_radius, flat.retarget) == (1.0, 0.0, True)
+    rocks = check.for_stones("rocks")
+    assert (rocks.size_weight, rocks.offset_radius, rocks.retarget) == (1.0, 0.5, False)
+    with pytest.raises(ParameterError, match="stones must be 'auto', 'rocks' or 'flat'"):
+        make_planner("verified", {"stones": "slabs"})
+    with pytest.raises(ParameterError, match="offset_radius must be None or a number >= 0"):
+        make_planner("verified", {"offset_radius": -1})
+
+
+def test_a_flat_set_is_planned_with_the_flat_settings_and_the_plan_says_so(shrinking_boxes):
+    quick = {**QUICK, "noise_trials": 0, "confirm_trials": 0}
+    plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert plan.extra["stones"]["stones"] == "auto"
+    assert plan.extra["stones"]["kind"] == "flat"
+    assert plan.parameters["stones"] == "auto" and plan.parameters["retarget"] is None
+    # re-targeting is on: the steps record how far their targets moved
+    assert plan.count >= 2 and all("retarget_mm" in step.extra for step in plan.placements)
+    for given in ({"stones": "rocks"}, {"retarget": False}):
+        other = run_planner(
+            shrinking_boxes, planner="verified", parameters={**quick, **given}, seed=0
+        )
+        assert not any("retarget_mm" in step.extra for step in other.placements)

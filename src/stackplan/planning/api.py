@@ -130,5 +130,6 @@ def run_planner(
                 if n_objects is not None
                 else "all"
             ),
+            **result.extra,
         },
     )

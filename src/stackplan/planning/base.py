@@ -74,6 +74,7 @@ class PlanResult:
     status: Status
     trace: tuple[LayerRecord, ...]
     planning_seconds: float
+    extra: dict[str, Any] = field(default_factory=dict)  # the planner's own record, for the plan
 
     @property
     def count(self) -> int:

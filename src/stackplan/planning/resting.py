@@ -12,7 +12,9 @@ For each resting pose this module also measures, from the geometry alone:
 
 - the *base*: the polygon of hull vertices touching the plane, and the margin of the centre of
   mass inside it (how far it can be pushed before it tips);
-- the *top*: the flattest, widest patch of the upper surface, where the next object would rest.
+- the *top*: the flattest, widest patch of the upper surface, where the next object would rest;
+- from both, over the object's most probable poses, its :func:`flatness`: whether it can lie on
+  a flat face and offer one on top, as a slab does and a broken rock seldom does.
 
 Frames: a resting pose's ``rotation`` maps object-frame vectors to a *rest frame* whose z axis is
 up, with the centre of mass at x = y = 0 and the base on the plane z = -``com_height_m``.
@@ -20,6 +22,7 @@ up, with the centre of mass at x = y = 0 and the base on the plane z = -``com_he
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,7 +31,12 @@ from scipy.spatial.transform import Rotation
 
 from stackplan import paramcheck
 from stackplan.errors import GeometryError
-from stackplan.planning.polygons import convex_hull_2d, polygon_area, signed_margin
+from stackplan.planning.polygons import (
+    chebyshev_centre,
+    convex_hull_2d,
+    polygon_area,
+    signed_margin,
+)
 
 _BUNDLE_RAD = np.radians(3.0)  # upward hull faces closer than this propose one top plane
 _MAX_PLANES = 24  # at most this many top planes are evaluated per pose
@@ -179,6 +187,25 @@ def resting_poses(
         rotation = rotations[rank]
         poses.append(_describe(len(poses), rotation, probability, hull_vertices, vertices, params))
     return tuple(poses)
+
+
+def flatness(poses: Sequence[RestingPose], volume_m3: float, *, considered: int = 3) -> float:
+    """How well an object lies flat and offers a flat top, scale-free.
+
+    Over its ``considered`` most probable resting ``poses``: the largest
+    ``min(r_base, r_top) / volume_m3 ** (1 / 3)``, where ``r_base`` and ``r_top`` are the
+    radii of the largest circles inside the pose's base polygon and inside its top patch. A
+    slab of the benchmark's (two nearly parallel bedding planes) scores 0.36 to 0.64; of its
+    rocks with fracture faces, three in four score 0.06 to 0.28 (``docs/planners.md``).
+    """
+    if volume_m3 <= 0:
+        raise GeometryError(f"flatness needs a positive volume, got {volume_m3!r}")
+    best = 0.0
+    for pose in poses[:considered]:
+        _, base = chebyshev_centre(pose.base.polygon_xy)
+        _, top = chebyshev_centre(pose.top.polygon_xy)
+        best = max(best, min(base, top))
+    return best / volume_m3 ** (1.0 / 3.0)
 
 
 def _solid_angles(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -49,7 +49,7 @@ import dataclasses
 import logging
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -72,7 +72,13 @@ from stackplan.planning.base import (
 from stackplan.planning.paper import PaperParams, Trial, sample_orientation, trial_placement
 from stackplan.planning.parallel import ObjectEvaluator, ObjectTask, make_evaluator
 from stackplan.planning.registry import register_planner
-from stackplan.planning.resting import RestingParams, resting_poses, top_patch
+from stackplan.planning.resting import (
+    RestingParams,
+    RestingPose,
+    flatness,
+    resting_poses,
+    top_patch,
+)
 from stackplan.planning.stability import StabilityWeights, order_share, top_quality
 from stackplan.planning.stack import Level
 
@@ -90,7 +96,13 @@ class CheckParams:
         samples (0: the paper's random orientations only).
     resting_yaws : int
         Yaws per resting pose (evenly spaced from a random phase).
-    size_weight : float
+    stones : str
+        ``"rocks"``, ``"flat"`` or ``"auto"`` (the default): which of :data:`STONE_SETTINGS`
+        the parameters left at ``None`` (``size_weight``, ``offset_radius``, ``retarget``)
+        take. ``"auto"`` picks ``"flat"`` when at least :data:`FLAT_SHARE` of the objects to
+        plan are flat (:func:`~stackplan.planning.resting.flatness` at least
+        :data:`FLAT_STONE`), else ``"rocks"``; the plan file records the choice.
+    size_weight : float or None
         Weight of the large-stones-low term added to the paper's cost when ranking.
     top_weight : float
         Weight of ``1 - q`` in the ranking, ``q`` in [0, 1] the quality of the top the
@@ -109,7 +121,7 @@ class CheckParams:
         Share of the noisy builds that must stand.
     settle_s, hold_s : float
         Verify's settling time after each object and hold after the last, seconds.
-    offset_radius : float
+    offset_radius : float or None
         Each resting-pose drop on a tower goes to a random point within this share of the
         radius of the largest circle inside the top's polygon of support, around the paper's
         drop point (its centroid), not always to the centroid: the flat spot of a stone's top
@@ -132,17 +144,22 @@ class CheckParams:
         ``confirm_trials`` noisy builds when it is checked (cheap: one object), or the next
         candidate is tried. Off by default: on the benchmark's rocks it made every plan robust
         but stacked fewer stones on 10 (``docs/planners.md``).
-    retarget : bool
+    retarget : bool or None
         A checked tower's targets become the poses its objects rest at in its nominal build,
         when it stands built at those too, and each candidate is placed on the object below
         where that object rests, at the pose the frozen-tower drop gave it relative to that
         object; false (the default) keeps the frozen-tower poses.
     """
 
+    stones: str = field(
+        default="auto",
+        metadata={"help": "'rocks', 'flat' or 'auto': the settings of the parameters left unset"},
+    )
     resting_poses: int = field(default=4, metadata={"help": "resting poses tried per object"})
     resting_yaws: int = field(default=2, metadata={"help": "yaws per resting pose"})
-    size_weight: float = field(
-        default=0.0, metadata={"help": "weight of the large-stones-low term in the ranking"}
+    size_weight: float | None = field(
+        default=None,
+        metadata={"help": "weight of the large-stones-low term in the ranking (unset: stones)"},
     )
     top_weight: float = field(
         default=0.0, metadata={"help": "weight of the new top's quality in the ranking"}
@@ -156,8 +173,8 @@ class CheckParams:
     )
     settle_s: float = field(default=1.0, metadata={"help": "settling time after each object"})
     hold_s: float = field(default=3.0, metadata={"help": "hold after the last object"})
-    offset_radius: float = field(
-        default=0.5,
+    offset_radius: float | None = field(
+        default=None,
         metadata={"help": "resting drops spread over this share of the top's inner radius"},
     )
     backtracks: int = field(
@@ -176,8 +193,8 @@ class CheckParams:
     confirm_base: bool = field(
         default=False, metadata={"help": "a base is confirmed when it is checked"}
     )
-    retarget: bool = field(
-        default=False, metadata={"help": "targets become the poses the built tower rests at"}
+    retarget: bool | None = field(
+        default=None, metadata={"help": "targets become the poses the built tower rests at"}
     )
 
     def __post_init__(self) -> None:
@@ -189,21 +206,58 @@ class CheckParams:
         paramcheck.integers(self, ("checks",), minimum=1)
         if self.resting_poses and not self.resting_yaws:
             raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
-        paramcheck.numbers(
-            self,
-            (
-                "size_weight",
-                "top_weight",
-                "noise_mm",
-                "noise_deg",
-                "offset_radius",
-                "rest_speed_mm_s",
-            ),
-        )
+        paramcheck.one_of(self, "stones", ("auto", *STONE_SETTINGS))
+        paramcheck.numbers(self, ("size_weight", "offset_radius"), optional=True)
+        paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg", "rest_speed_mm_s"))
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
-        paramcheck.flags(self, ("confirm_base", "retarget"))
+        paramcheck.flags(self, ("confirm_base",))
+        paramcheck.flags(self, ("retarget",), optional=True)
         paramcheck.typed(self)
+
+    def for_stones(self, kind: str) -> CheckParams:
+        """These parameters with those left at ``None`` set as :data:`STONE_SETTINGS` has
+        them for ``kind`` (``"rocks"`` or ``"flat"``)."""
+        unset = {k: v for k, v in STONE_SETTINGS[kind].items() if getattr(self, k) is None}
+        return dataclasses.replace(self, **unset)
+
+
+#: What ``stones`` sets, for the parameters left unset. Rocks: the paper's ranking and drops
+#: spread over the top, where a broken rock's flat spot seldom sits over its centre. Flat
+#: stones: the targets where the built tower rests, large stones low and every drop over the
+#: centre of the top. Each set loses on the other kind of stone (``docs/planners.md``, "Flat
+#: stones"): on 5 sets of 10 slabs, a median of 8 stacked, every plan robust, against 4 with
+#: the rocks' settings; on the benchmark's rocks, 1.5 against 3.
+STONE_SETTINGS: dict[str, dict[str, Any]] = {
+    "rocks": {"size_weight": 0.0, "offset_radius": 0.5, "retarget": False},
+    "flat": {"size_weight": 3.0, "offset_radius": 0.0, "retarget": True},
+}
+#: An object is flat when its :func:`~stackplan.planning.resting.flatness` is at least this
+#: (the benchmark's slabs score 0.36 and more, three in four of its rocks 0.28 and less) ...
+FLAT_STONE = 1.0 / 3.0
+#: ... and ``stones="auto"`` takes a set for flat stones when at least this share of it is.
+FLAT_SHARE = 2.0 / 3.0
+
+
+def choose_stones(
+    objects: Sequence[ObjectDef],
+    check: CheckParams,
+    poses: Mapping[str, Sequence[RestingPose]],
+) -> tuple[str, dict[str, Any]]:
+    """Which settings of :data:`STONE_SETTINGS` a search of ``objects`` takes, and a record of
+    why (for the plan file): ``check.stones``, or with ``"auto"`` the flat share of the set."""
+    if check.stones != "auto":
+        return check.stones, {"stones": check.stones, "kind": check.stones}
+    scores = {obj.id: flatness(poses[obj.id], obj.volume_m3) for obj in objects}
+    flat = sorted(k for k, v in scores.items() if v >= FLAT_STONE)
+    kind = "flat" if objects and len(flat) >= FLAT_SHARE * len(objects) else "rocks"
+    record = {
+        "stones": "auto",
+        "kind": kind,
+        "flat_objects": flat,
+        "flatness": {k: round(v, 4) for k, v in scores.items()},
+    }
+    return kind, record
 
 
 @dataclass(frozen=True)
@@ -228,14 +282,17 @@ class _Frame:
     dead_ends: set[str] = field(default_factory=set)  # objects placed here that led nowhere
 
 
-def resting_rotations(
-    obj: ObjectDef, params: CheckParams, resting: RestingParams | None = None
-) -> list[Rotation]:
-    """The object's most probable resting orientations on a plane (object frame to world),
-    ``params.resting_poses`` of them, yaw not yet applied."""
-    if not params.resting_poses:
-        return []
-    poses = resting_poses(obj.load_mesh(), params=resting or RestingParams(), name=obj.id)
+def object_poses(
+    objects: Sequence[ObjectDef], resting: RestingParams | None = None
+) -> dict[str, tuple[RestingPose, ...]]:
+    """Every object's resting poses on a plane, most probable first, by object id."""
+    params = resting or RestingParams()
+    return {obj.id: resting_poses(obj.load_mesh(), params=params, name=obj.id) for obj in objects}
+
+
+def resting_rotations(poses: Sequence[RestingPose], params: CheckParams) -> list[Rotation]:
+    """The ``params.resting_poses`` most probable of an object's resting ``poses`` as
+    orientations (object frame to world), yaw not yet applied."""
     return [Rotation.from_quat(p.rotation_xyzw) for p in poses[: params.resting_poses]]
 
 
@@ -258,7 +315,9 @@ def on_target(pose: Pose, planned: Pose, target: Pose) -> Pose:
 
 
 class VerifiedSearch:
-    """One search of the ``verified`` planner (see the module docstring)."""
+    """One search of the ``verified`` planner (see the module docstring), with ``check`` set
+    for one kind of stone (:meth:`CheckParams.for_stones`) and the objects' resting ``poses``
+    (:func:`object_poses`)."""
 
     def __init__(
         self,
@@ -269,14 +328,17 @@ class VerifiedSearch:
         simulation: SimParams,
         rng: np.random.Generator,
         evaluator: ObjectEvaluator,
+        poses: Mapping[str, Sequence[RestingPose]],
         progress: ProgressCallback | None = None,
     ) -> None:
         from stackplan.verify import VerifyParams
 
+        if None in (check.size_weight, check.offset_radius, check.retarget):
+            raise ParameterError("a search needs check parameters set for a kind of stone")
         self.objects = list(objects)
         self.paper, self.check, self.simulation = paper, check, simulation
         self.rng, self.evaluator, self.progress = rng, evaluator, progress
-        self.resting = {obj.id: resting_rotations(obj, check) for obj in objects}
+        self.resting = {obj.id: resting_rotations(poses[obj.id], check) for obj in objects}
         self.hulls: dict[str, np.ndarray] = {}
         self.nominal = VerifyParams(settle_s=check.settle_s, hold_s=check.hold_s)
         self.noisy = dataclasses.replace(
@@ -315,14 +377,23 @@ class VerifiedSearch:
         placement noise; ``None`` if it does not."""
         from stackplan.verify import settled_poses
 
-        settled = settled_poses(placements, objects, self.nominal, self.simulation)
-        if settled is None:
-            return None
         tower = tuple(placements)
         if self.check.retarget:
+            # where the tower rests (a build that moves on at rest), then the plan it gives,
+            # built with verify's full times; the planned poses if that one falls
+            rest = self.check.rest_speed_mm_s
+            settled = settled_poses(
+                tower, objects, self.nominal, self.simulation, rest_speed_mm_s=rest
+            )
+            if settled is None:
+                return None
             moved = retargeted(tower, settled)
             if settled_poses(moved, objects, self.nominal, self.simulation) is not None:
                 tower = moved
+            elif rest and settled_poses(tower, objects, self.nominal, self.simulation) is None:
+                return None
+        elif settled_poses(tower, objects, self.nominal, self.simulation) is None:
+            return None
         if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
             return None
         if len(tower) == 1 and self.check.confirm_base:
@@ -586,17 +657,28 @@ class VerifiedPlanner:
         rng: np.random.Generator,
         progress: ProgressCallback | None = None,
     ) -> PlanResult:
+        poses = object_poses(objects) if self.needs_poses else {obj.id: () for obj in objects}
+        kind, record = choose_stones(objects, self.check, poses)
+        log.info("planning for %s stones (stones=%s)", kind, self.check.stones)
         with make_evaluator(self.paper, simulation=self.simulation) as evaluator:
             search = VerifiedSearch(
                 objects,
                 paper=self.paper,
-                check=self.check,
+                check=self.check.for_stones(kind),
                 simulation=self.simulation,
                 rng=rng,
                 evaluator=evaluator,
+                poses=poses,
                 progress=progress,
             )
-            return search.run()
+            result = search.run()
+        return dataclasses.replace(result, extra={**result.extra, "stones": record})
+
+    @property
+    def needs_poses(self) -> bool:
+        """Whether a search uses the objects' resting poses (as candidates, or to judge
+        whether they are flat)."""
+        return self.check.resting_poses > 0 or self.check.stones == "auto"
 
 
 _PAPER_FIELDS = {f.name for f in dataclasses.fields(PaperParams)}
