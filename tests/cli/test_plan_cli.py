@@ -30,6 +30,9 @@ def test_plan_writes_a_plan_file(box_set, tmp_path, capsys):
     assert plan.parameters["beta1"] == 100.0  # untouched parameters keep the paper's values
     printed = capsys.readouterr().out
     assert f"wrote {out}: {plan.count} of 3 objects stacked" in printed
+    # boxes lie flat and offer a flat top: the planner takes them for flat stones
+    assert "planned for flat stones (3 of 3 objects flat)" in printed
+    assert plan.extra["stones"]["kind"] == "flat"
 
 
 def test_same_command_gives_the_same_plan(box_set, tmp_path):
@@ -59,6 +62,9 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
     plan = load_plan(out)
     assert plan.extra["objects_considered"] == ["box4", "box2"]
     assert plan.parameters["max_layers"] == 1 and plan.count == 1
+    forced = tmp_path / "rocks.json"
+    assert _plan(box_set, forced, *args, "--param", "stones=rocks") == 0
+    assert load_plan(forced).extra["stones"] == {"stones": "rocks", "kind": "rocks"}
 
 
 @pytest.mark.parametrize(

@@ -136,4 +136,10 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {out}: {plan.count} of {considered} objects stacked, height {plan.height_m:.3f} m, "
         f"{plan.planning_seconds:.1f} s ({plan.planner}, seed {plan.seed}, {plan.status.value})"
     )
+    stones = plan.extra.get("stones")
+    if stones:
+        why = "--param stones"
+        if stones["stones"] == "auto":
+            why = f"{len(stones['flat_objects'])} of {considered} objects flat"
+        print(f"planned for {stones['kind']} stones ({why})")
     return 0

@@ -29,13 +29,23 @@ changes what counts as valid and what happens when the best candidate is not:
    noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped (never
    the base; ``confirm_base`` confirms a base when it is checked).
 
-With ``retarget`` (off by default) a checked tower's targets become the poses its objects rest
-at in the nominal build, when the tower also stands built at those, and each new candidate is
-carried along with the object it rests on: the search tests candidates on the tower as planned
-(coarse convex parts, frozen) and places them on the tower as it stands (fine parts, settled),
-which is lower by millimetres that add up with height. On slabs this takes the search higher,
-but the confirmation cuts much of the height again and the time grows by two thirds; on the
-benchmark's rocks it changes nothing that counts (``docs/planners.md``, "Flat stones").
+**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets three parameters by the shape
+of the objects, unless they are given: when at least two thirds of the objects are flat (one
+of their three most probable resting poses has a base and a top that each hold a circle of a
+third of the cube root of their volume, :func:`~stackplan.planning.resting.flatness`), the
+search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
+
+- ``retarget`` (flat stones): a checked tower's targets become the poses its objects rest at
+  (found by a build that moves on at rest), when the tower built at those with verify's full
+  times also stands, and each new candidate is carried along with the object it rests on. The
+  search tests candidates on the tower as planned (coarse convex parts, frozen) and places
+  them on the tower as it stands (fine parts, settled), which is lower by millimetres that add
+  up with height; on slabs that is what ends the rocks' settings' towers.
+- ``size_weight`` 3 (flat stones; 0 for rocks): large stones low.
+- ``offset_radius`` 0 (flat stones; 0.5 for rocks): a slab's flat top is over its centre, a
+  broken rock's flat spot seldom is.
+
+Each kind's settings lose on the other kind (``docs/planners.md``, "Flat stones").
 
 The nominal check is verify's own nominal build of the plan so far, so a plan of this planner
 stands in ``stackplan verify`` by construction (same objects, same simulation); the noise check
@@ -103,7 +113,8 @@ class CheckParams:
         plan are flat (:func:`~stackplan.planning.resting.flatness` at least
         :data:`FLAT_STONE`), else ``"rocks"``; the plan file records the choice.
     size_weight : float or None
-        Weight of the large-stones-low term added to the paper's cost when ranking.
+        Weight of the large-stones-low term added to the paper's cost when ranking (``None``:
+        by ``stones``).
     top_weight : float
         Weight of ``1 - q`` in the ranking, ``q`` in [0, 1] the quality of the top the
         candidate leaves for the next object (the radius of the largest circle inside its
@@ -124,8 +135,8 @@ class CheckParams:
     offset_radius : float or None
         Each resting-pose drop on a tower goes to a random point within this share of the
         radius of the largest circle inside the top's polygon of support, around the paper's
-        drop point (its centroid), not always to the centroid: the flat spot of a stone's top
-        is seldom over the centre of its footprint.
+        drop point (its centroid), not always to the centroid: the flat spot of a broken
+        rock's top is seldom over the centre of its footprint (``None``: by ``stones``).
     backtracks : int
         When no candidate of a layer stands, the placement below is undone and the next
         standing candidate of that layer (another object) placed instead, at most this many
@@ -145,10 +156,11 @@ class CheckParams:
         candidate is tried. Off by default: on the benchmark's rocks it made every plan robust
         but stacked fewer stones on 10 (``docs/planners.md``).
     retarget : bool or None
-        A checked tower's targets become the poses its objects rest at in its nominal build,
-        when it stands built at those too, and each candidate is placed on the object below
-        where that object rests, at the pose the frozen-tower drop gave it relative to that
-        object; false (the default) keeps the frozen-tower poses.
+        A checked tower's targets become the poses its objects rest at when it is built (a
+        nominal build that moves on at rest), when it stands built at those with verify's full
+        times too, and each candidate is placed on the object below where that object rests,
+        at the pose the frozen-tower drop gave it relative to that object; false keeps the
+        frozen-tower poses. ``None``: by ``stones``.
     """
 
     stones: str = field(
@@ -227,7 +239,7 @@ class CheckParams:
 #: stones: the targets where the built tower rests, large stones low and every drop over the
 #: centre of the top. Each set loses on the other kind of stone (``docs/planners.md``, "Flat
 #: stones"): on 5 sets of 10 slabs, a median of 8 stacked, every plan robust, against 4 with
-#: the rocks' settings; on the benchmark's rocks, 1.5 against 3.
+#: the rocks' settings; on the benchmark's rocks, 2 against 3.
 STONE_SETTINGS: dict[str, dict[str, Any]] = {
     "rocks": {"size_weight": 0.0, "offset_radius": 0.5, "retarget": False},
     "flat": {"size_weight": 3.0, "offset_radius": 0.0, "retarget": True},
