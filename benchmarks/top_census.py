@@ -15,7 +15,6 @@ import numpy as np
 
 from stackplan.assets import load_object_set
 from stackplan.errors import StackplanError
-from stackplan.planning.polygons import chebyshev_centre
 from stackplan.planning.resting import RestingParams, resting_poses
 
 
@@ -37,8 +36,7 @@ def main() -> int:
         poses = resting_poses(obj.load_mesh(), params=RestingParams(), name=obj.id)[: args.poses]
         cells, best = [], 0.0
         for pose in poses:
-            _, base = chebyshev_centre(pose.base.polygon_xy)
-            _, top = chebyshev_centre(pose.top.polygon_xy)
+            base, top = pose.base.inner_radius_m, pose.top.inner_radius_m
             best = max(best, top)
             tilt = np.degrees(pose.top.tilt_rad)
             cells.append(f"{pose.probability:.2f}, {100 * base:.1f}, {100 * top:.1f}, {tilt:.0f}")

@@ -111,6 +111,11 @@ class SurfacePatch:
         """(2,) float: mean of the polygon's corners."""
         return self.polygon_xy.mean(axis=0)
 
+    @property
+    def inner_radius_m(self) -> float:
+        """Radius of the largest circle inside ``polygon_xy`` (0 for a point or a segment)."""
+        return chebyshev_centre(self.polygon_xy)[1]
+
 
 @dataclass(frozen=True)
 class RestingPose:
@@ -202,9 +207,7 @@ def flatness(poses: Sequence[RestingPose], volume_m3: float, *, considered: int 
         raise GeometryError(f"flatness needs a positive volume, got {volume_m3!r}")
     best = 0.0
     for pose in poses[:considered]:
-        _, base = chebyshev_centre(pose.base.polygon_xy)
-        _, top = chebyshev_centre(pose.top.polygon_xy)
-        best = max(best, min(base, top))
+        best = max(best, min(pose.base.inner_radius_m, pose.top.inner_radius_m))
     return best / volume_m3 ** (1.0 / 3.0)
 
 

@@ -46,7 +46,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from stackplan import paramcheck
-from stackplan.planning.polygons import chebyshev_centre, signed_margin
+from stackplan.planning.polygons import signed_margin
 from stackplan.planning.resting import SurfacePatch
 
 
@@ -163,7 +163,7 @@ def top_quality(patch: SurfacePatch, weights: StabilityWeights) -> float:
     its centre would have) over ``weights.top_radius_m``, capped at 1, times
     ``1 - tilt / top_max_tilt``.
     """
-    _, radius = chebyshev_centre(patch.polygon_xy)
+    radius = patch.inner_radius_m
     level = 1.0 - patch.tilt_rad / np.radians(weights.top_max_tilt_deg)
     return float(np.clip(radius / weights.top_radius_m, 0.0, 1.0) * np.clip(level, 0.0, 1.0))
 
