@@ -313,3 +313,79 @@ def test_a_flat_set_is_planned_with_the_flat_settings_and_the_plan_says_so(shrin
             shrinking_boxes, planner="verified", parameters={**quick, **given}, seed=0
         )
         assert not any("retarget_mm" in step.extra for step in other.placements)
+
+
+def _same_plan(a, b) -> None:
+    assert a.object_ids == b.object_ids
+    for x, y in zip(a.placements, b.placements, strict=True):
+        np.testing.assert_array_equal(x.pose.position, y.pose.position)
+        np.testing.assert_array_equal(x.pose.quaternion_xyzw, y.pose.quaternion_xyzw)
+
+
+@pytest.mark.parametrize("stones", ["flat", "rocks"])
+def test_pruning_gives_the_plan_of_every_candidate_with_less_physics(shrinking_boxes, stones):
+    params = {**QUICK, "stones": stones}
+    pruned = run_planner(shrinking_boxes, planner="verified", parameters=params, seed=1)
+    full = run_planner(
+        shrinking_boxes, planner="verified", parameters={**params, "prune": False}, seed=1
+    )
+    assert pruned.count >= 3
+    _same_plan(pruned, full)
+    evaluated = sum(r.candidates for r in pruned.trace)
+    assert evaluated < sum(r.candidates for r in full.trace)
+    assert sum(r.extra["pruned"] for r in pruned.trace) > 0
+    assert all(r.extra["pruned"] == 0 for r in full.trace)
+    # every evaluated candidate ranked at or above its object's bound
+    assert not any("below bound" in r.extra["outcomes"] for r in pruned.trace)
+
+
+def test_pruning_on_rocks_gives_the_same_plan(rock_set):
+    pruned = run_planner(rock_set, planner="verified", parameters=QUICK, seed=3)
+    full = run_planner(rock_set, planner="verified", parameters={**QUICK, "prune": False}, seed=3)
+    _same_plan(pruned, full)
+    assert not any("below bound" in r.extra["outcomes"] for r in pruned.trace)
+
+
+def test_a_bound_that_a_candidate_beats_is_reported(shrinking_boxes, monkeypatch, caplog):
+    import stackplan.planning.verified as verified
+
+    # a headroom far too small: bounds far above the real ranks
+    monkeypatch.setattr(verified, "AREA_HEADROOM", 0.01)
+    plan = run_planner(shrinking_boxes, planner="verified", parameters=QUICK, seed=1)
+    assert sum(r.extra["outcomes"].get("below bound", 0) for r in plan.trace) > 0
+    assert "ranks below its bound" in caplog.text
+
+
+def test_prune_must_be_a_switch():
+    with pytest.raises(ParameterError, match="prune must be true or false, got 1"):
+        make_planner("verified", {"prune": 1})
+
+
+def test_retargeted_towers_get_verifys_build_once_and_the_top_goes_if_it_falls(
+    shrinking_boxes, monkeypatch
+):
+    """With ``retarget`` the search checks towers with builds that move on at rest; verify's
+    nominal build (full times) runs on the final tower only, and drops its top while it falls."""
+    import stackplan.verify
+
+    real = stackplan.verify.settled_poses
+    full_builds = []
+
+    def three_fall_in_full_times(placements, objects, params, simulation, *, rest_speed_mm_s=0.0):
+        if not rest_speed_mm_s:
+            full_builds.append(len(placements))
+            if len(placements) >= 3:
+                return None  # pretend three boxes slide off once given verify's full times
+        return real(placements, objects, params, simulation, rest_speed_mm_s=rest_speed_mm_s)
+
+    monkeypatch.setattr(stackplan.verify, "settled_poses", three_fall_in_full_times)
+    quick = {**QUICK, "retarget": True, "noise_trials": 0, "confirm_trials": 0}
+    plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert plan.object_ids == ("b0", "b1")
+    assert plan.status.value == "no_valid_candidate"
+    assert full_builds == [4, 3, 2]  # the search placed all four on rest-exit builds alone
+    full_builds.clear()
+    kept = run_planner(
+        shrinking_boxes, planner="verified", parameters={**quick, "retarget": False}, seed=0
+    )
+    assert kept.count == 2 and full_builds and max(full_builds) == 3  # refused in the search

@@ -14,7 +14,12 @@ changes what counts as valid and what happens when the best candidate is not:
 2. **Order.** The valid candidates are ranked by the logarithm of the paper's cost plus
    ``size_weight`` times the share of the remaining objects larger (by volume) than the
    candidate's object (large stones low; 0 is the paper's ranking, a large weight places the
-   largest object that has a valid candidate).
+   largest object that has a valid candidate). Only as many objects are evaluated as the
+   walk down this ranking needs (``prune``): a candidate's rank is at least
+   ``log(beta1 / A) + size``, and its area of support ``A`` is at most the shadow of the
+   smaller of it and the top object, so objects are evaluated least bound first, and one
+   whose bound is above the rank of the candidate to check next is left out. The plan is the
+   one of evaluating every candidate, with about half the drops on slabs.
 3. **The whole tower, as a robot builds it.** In that order, up to ``checks`` candidates are
    built into the tower the way ``stackplan verify`` builds a plan (every object dynamic,
    placed one at a time at its planned pose and left to settle, then the hold): the first whose
@@ -27,7 +32,8 @@ changes what counts as valid and what happens when the best candidate is not:
    ``backtracks`` times; the search keeps the tallest tower found.
 5. **Confirmation.** The tallest tower is built ``confirm_trials`` more times under the same
    noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped (never
-   the base; ``confirm_base`` confirms a base when it is checked).
+   the base; ``confirm_base`` confirms a base when it is checked). With ``retarget`` it must
+   also stand in verify's nominal build first.
 
 **Two kinds of stone.** ``stones`` (``"auto"`` by default) sets three parameters by the shape
 of the objects, unless they are given: when at least two thirds of the objects are flat (one
@@ -36,8 +42,9 @@ third of the cube root of their volume, :func:`~stackplan.planning.resting.flatn
 search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
 
 - ``retarget`` (flat stones): a checked tower's targets become the poses its objects rest at
-  (found by a build that moves on at rest), when the tower built at those with verify's full
-  times also stands, and each new candidate is carried along with the object it rests on. The
+  (found by a build that moves on at rest), and each new candidate is carried along with the
+  object it rests on; the final tower at those targets is built with verify's full times
+  (its top objects dropped until it stands), not every tower of the search. The
   search tests candidates on the tower as planned (coarse convex parts, frozen) and places
   them on the tower as it stands (fine parts, settled), which is lower by millimetres that add
   up with height; on slabs that is what ends the rocks' settings' towers.
@@ -47,10 +54,11 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
 
 Each kind's settings lose on the other kind (``docs/planners.md``, "Flat stones").
 
-The nominal check is verify's own nominal build of the plan so far, so a plan of this planner
-stands in ``stackplan verify`` by construction (same objects, same simulation); the noise check
-and the confirmation make it stand under placement errors too, at the price of the fragile
-placements a frozen tower accepts. ``docs/planners.md`` has the measurements.
+The nominal check is verify's own nominal build (of the plan so far, or with ``retarget`` of
+the final plan), so a plan of this planner stands in ``stackplan verify`` by construction
+(same objects, same simulation); the noise check and the confirmation make it stand under
+placement errors too, at the price of the fragile placements a frozen tower accepts.
+``docs/planners.md`` has the measurements.
 """
 
 from __future__ import annotations
@@ -155,12 +163,18 @@ class CheckParams:
         ``confirm_trials`` noisy builds when it is checked (cheap: one object), or the next
         candidate is tried. Off by default: on the benchmark's rocks it made every plan robust
         but stacked fewer stones on 10 (``docs/planners.md``).
+    prune : bool
+        Evaluate a layer's objects as the walk down the ranking needs them, those whose
+        candidates might rank best first, and leave out those whose candidates cannot rank
+        among the ones checked (:meth:`VerifiedSearch.rank_bounds`): the same plan, with less
+        physics. False evaluates every candidate of every layer.
     retarget : bool or None
         A checked tower's targets become the poses its objects rest at when it is built (a
-        nominal build that moves on at rest), when it stands built at those with verify's full
-        times too, and each candidate is placed on the object below where that object rests,
-        at the pose the frozen-tower drop gave it relative to that object; false keeps the
-        frozen-tower poses. ``None``: by ``stones``.
+        nominal build that moves on at rest), and each candidate is placed on the object below
+        where that object rests, at the pose the frozen-tower drop gave it relative to that
+        object; the final tower is built at those with verify's full times, and its top
+        dropped until it stands. False keeps the frozen-tower poses and builds every checked
+        tower with verify's full times. ``None``: by ``stones``.
     """
 
     stones: str = field(
@@ -208,6 +222,10 @@ class CheckParams:
     retarget: bool | None = field(
         default=None, metadata={"help": "targets become the poses the built tower rests at"}
     )
+    prune: bool = field(
+        default=True,
+        metadata={"help": "leave out objects whose candidates cannot rank among those checked"},
+    )
 
     def __post_init__(self) -> None:
         paramcheck.integers(
@@ -223,7 +241,7 @@ class CheckParams:
         paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg", "rest_speed_mm_s"))
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
-        paramcheck.flags(self, ("confirm_base",))
+        paramcheck.flags(self, ("confirm_base", "prune"))
         paramcheck.flags(self, ("retarget",), optional=True)
         paramcheck.typed(self)
 
@@ -244,6 +262,10 @@ STONE_SETTINGS: dict[str, dict[str, Any]] = {
     "rocks": {"size_weight": 0.0, "offset_radius": 0.5, "retarget": False},
     "flat": {"size_weight": 3.0, "offset_radius": 0.0, "retarget": True},
 }
+#: A candidate's area of support is taken to be at most this times half the surface of the
+#: convex hull of the candidate and of the top object (see :meth:`VerifiedSearch.rank_bounds`;
+#: on the benchmark's slabs and rocks the largest seen is a third of it).
+AREA_HEADROOM = 1.2
 #: An object is flat when its :func:`~stackplan.planning.resting.flatness` is at least this
 #: (the benchmark's slabs score 0.36 and more, three in four of its rocks 0.28 and less) ...
 FLAT_STONE = 1.0 / 3.0
@@ -275,23 +297,56 @@ def choose_stones(
 @dataclass(frozen=True)
 class _Ranked:
     rank: float
-    order: int
+    order: tuple[int, int]  # (object, sample): the loop's order, for ties
     index: int  # into the remaining objects
     trial: Trial
 
 
 @dataclass
 class _Frame:
-    """One layer's ranked candidates on one partial tower, and how far they were checked."""
+    """One layer's candidates on one partial tower: drawn for every remaining object,
+    evaluated object by object as the walk down the ranking needs them, and how far they were
+    checked.
+
+    ``bounds[j]`` is a lower bound on the rank of every candidate of object ``j``
+    (:meth:`VerifiedSearch.rank_bounds`); ``results[j]`` is ``None`` until object ``j`` is
+    evaluated. ``ranked`` holds the valid candidates of the evaluated objects, best first: its
+    first ``k`` entries are the whole search's first ``k`` once the ``k``-th ranks below the
+    bound of every object not evaluated yet.
+    """
 
     remaining: list[ObjectDef]
-    ranked: list[_Ranked]
-    candidates: int
-    outcomes: dict[str, int]
-    seconds: float
+    tasks: list[ObjectTask]
+    sizes: list[float]  # per object, the large-stones-low term of its ranks
+    bounds: list[float]
+    results: list[list[Trial] | None]
+    ranked: list[_Ranked] = field(default_factory=list)
+    outcomes: dict[str, int] = field(default_factory=dict)
+    seconds: float = 0.0
+    evaluated: int = 0  # candidates evaluated so far
+    reported: int = 0  # candidates evaluated when the layer record was last written
     position: int = 0  # next candidate in ``ranked`` to look at
     checked: int = 0  # towers built so far
     dead_ends: set[str] = field(default_factory=set)  # objects placed here that led nowhere
+
+    @property
+    def candidates(self) -> int:
+        """Candidates drawn, evaluated or not."""
+        return sum(len(t.rotations) for t in self.tasks)
+
+    def pending(self) -> list[int]:
+        """The objects not evaluated yet, least bound first (ties: loop order)."""
+        return sorted(
+            (j for j, r in enumerate(self.results) if r is None), key=lambda j: (self.bounds[j], j)
+        )
+
+    def known(self, position: int) -> bool:
+        """Is ``ranked[position]`` the search's candidate at ``position`` whatever the objects
+        not evaluated yet hold (or is nothing left to evaluate)?"""
+        pending = self.pending()
+        if not pending:
+            return True
+        return position < len(self.ranked) and self.ranked[position].rank < self.bounds[pending[0]]
 
 
 def object_poses(
@@ -352,6 +407,7 @@ class VerifiedSearch:
         self.rng, self.evaluator, self.progress = rng, evaluator, progress
         self.resting = {obj.id: resting_rotations(poses[obj.id], check) for obj in objects}
         self.hulls: dict[str, np.ndarray] = {}
+        self.half_areas: dict[str, float] = {}
         self.nominal = VerifyParams(settle_s=check.settle_s, hold_s=check.hold_s)
         self.noisy = dataclasses.replace(
             self.nominal,
@@ -391,19 +447,18 @@ class VerifiedSearch:
 
         tower = tuple(placements)
         if self.check.retarget:
-            # where the tower rests (a build that moves on at rest), then the plan it gives,
-            # built with verify's full times; the planned poses if that one falls
-            rest = self.check.rest_speed_mm_s
+            # where the tower rests (a build that moves on at rest) becomes its targets; the
+            # tower at those is built with verify's full times once, when the search ends
             settled = settled_poses(
-                tower, objects, self.nominal, self.simulation, rest_speed_mm_s=rest
+                tower,
+                objects,
+                self.nominal,
+                self.simulation,
+                rest_speed_mm_s=self.check.rest_speed_mm_s,
             )
             if settled is None:
                 return None
-            moved = retargeted(tower, settled)
-            if settled_poses(moved, objects, self.nominal, self.simulation) is not None:
-                tower = moved
-            elif rest and settled_poses(tower, objects, self.nominal, self.simulation) is None:
-                return None
+            tower = retargeted(tower, settled)
         elif settled_poses(tower, objects, self.nominal, self.simulation) is None:
             return None
         if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
@@ -446,19 +501,64 @@ class VerifiedSearch:
                     return False
         return True
 
-    def evaluate(
-        self, levels: Sequence[Level], remaining: Sequence[ObjectDef], layer: int
-    ) -> _Frame:
-        """Every candidate of every remaining object on ``levels``, ranked (one layer's
-        physics)."""
-        began = time.perf_counter()
+    def new_frame(self, levels: Sequence[Level], remaining: Sequence[ObjectDef]) -> _Frame:
+        """One layer's candidates on ``levels``, drawn for every remaining object (in the
+        loop's order, so the draws do not depend on which objects are evaluated), none
+        evaluated yet."""
         tasks = [self.task(levels, obj) for obj in remaining]
-        total = sum(len(t.rotations) for t in tasks)
-        tried = 0
+        volumes = [obj.volume_m3 for obj in remaining]
+        sizes = [
+            self.check.size_weight * order_share(v, volumes[:j] + volumes[j + 1 :])
+            for j, v in enumerate(volumes)
+        ]
+        return _Frame(
+            remaining=list(remaining),
+            tasks=tasks,
+            sizes=sizes,
+            bounds=self.rank_bounds(levels, remaining, sizes),
+            results=[None] * len(remaining),
+        )
 
-        def report(_index: int, _trial: Trial) -> None:
-            nonlocal tried
-            tried += 1
+    def rank_bounds(
+        self, levels: Sequence[Level], remaining: Sequence[ObjectDef], sizes: Sequence[float]
+    ) -> list[float]:
+        """Per remaining object, a rank that none of its candidates on ``levels`` can beat
+        (``-inf`` for all without ``prune``).
+
+        A candidate's rank is ``log(beta1 / A + beta2 * E) + size (+ top term)``, the top
+        term and ``E`` never negative, so it is at least ``log(beta1 / A) + size``. The
+        support's area ``A`` is the area of the convex hull of contact points on the top of
+        the tower, projected to x-y: at most the shadow of the top object, and (the points
+        being within the contact distance of it) about at most the candidate's. The shadow of
+        a convex body is at most half its surface; :data:`AREA_HEADROOM` covers convex parts
+        that stand a little outside the mesh's hull and the contact distance.
+        """
+        if not self.check.prune:
+            return [-math.inf] * len(remaining)
+        top = levels[-1].obj if levels else None
+        bounds = []
+        for obj, size in zip(remaining, sizes, strict=True):
+            shadow = (
+                self.half_area(obj)
+                if top is None
+                else min(self.half_area(obj), self.half_area(top))
+            )
+            bounds.append(math.log(self.paper.beta1 / (AREA_HEADROOM * shadow)) + size)
+        return bounds
+
+    def half_area(self, obj: ObjectDef) -> float:
+        """Half the surface area of ``obj``'s convex hull, m^2: the most its shadow covers."""
+        if obj.id not in self.half_areas:
+            self.half_areas[obj.id] = 0.5 * float(obj.load_mesh().convex_hull.area)
+        return self.half_areas[obj.id]
+
+    def expand(self, frame: _Frame, position: int, layer: int) -> None:
+        """Evaluate the frame's objects, least bound first (``workers`` at a time), until
+        ``frame.ranked[position]`` is the search's candidate there or every object is
+        evaluated (one layer's physics, as much of it as the walk needs)."""
+        total = frame.candidates
+
+        def report(tried: int) -> None:
             if self.progress is not None:
                 self.progress(
                     ProgressEvent(
@@ -470,20 +570,46 @@ class VerifiedSearch:
                     )
                 )
 
-        results = self.evaluator.evaluate(tasks, on_trial=report)
-        outcomes: dict[str, int] = {}
-        for trials in results:
-            for trial in trials:
-                kind = "random" if trial.sample < self.paper.n_samples else "resting"
-                key = f"{kind}: {trial.validity.reason}"
-                outcomes[key] = outcomes.get(key, 0) + 1
-        return _Frame(
-            remaining=list(remaining),
-            ranked=self.rank(remaining, results),
-            candidates=total,
-            outcomes=dict(sorted(outcomes.items())),
-            seconds=time.perf_counter() - began,
-        )
+        def on_trial(_index: int, _trial: Trial) -> None:
+            frame.evaluated += 1
+            report(frame.evaluated)
+
+        while not frame.known(position):
+            began = time.perf_counter()
+            batch = frame.pending()[: max(1, self.evaluator.workers)]
+            results = self.evaluator.evaluate([frame.tasks[j] for j in batch], on_trial=on_trial)
+            for j, trials in zip(batch, results, strict=True):
+                frame.results[j] = list(trials)
+                self.add_ranked(frame, j)
+            frame.ranked.sort(key=lambda r: (r.rank, r.order))
+            frame.seconds += time.perf_counter() - began
+        report(total)  # the objects left out are done with too
+
+    def add_ranked(self, frame: _Frame, index: int) -> None:
+        """Count object ``index``'s evaluated candidates in the frame's outcomes and add the
+        valid ones of finite cost to its ranking (unsorted)."""
+        obj, trials = frame.remaining[index], frame.results[index] or []
+        for trial in trials:
+            kind = "random" if trial.sample < self.paper.n_samples else "resting"
+            key = f"{kind}: {trial.validity.reason}"
+            frame.outcomes[key] = frame.outcomes.get(key, 0) + 1
+            if not (trial.validity and trial.cost is not None and math.isfinite(trial.cost.cost)):
+                continue
+            rank = math.log(max(trial.cost.cost, 1e-300)) + frame.sizes[index]
+            if self.check.top_weight:
+                rank += self.check.top_weight * (
+                    1.0 - self.top_quality(obj, trial.cost.pose.rotation)
+                )
+            if rank < frame.bounds[index]:
+                # the bound's headroom was too small: the pruning may have changed the plan
+                log.warning(
+                    "a candidate of %s ranks below its bound (%.4g < %.4g)",
+                    obj.id,
+                    rank,
+                    frame.bounds[index],
+                )
+                frame.outcomes["below bound"] = frame.outcomes.get("below bound", 0) + 1
+            frame.ranked.append(_Ranked(rank, (index, trial.sample), index, trial))
 
     def next_standing(
         self,
@@ -496,7 +622,10 @@ class VerifiedSearch:
         stands, and that tower's plan steps (see :meth:`stands`); objects that led to a dead
         end from this frame are skipped."""
         layer = len(placements)
-        while frame.position < len(frame.ranked) and frame.checked < self.check.checks:
+        while frame.checked < self.check.checks:
+            self.expand(frame, frame.position, layer)
+            if frame.position >= len(frame.ranked):
+                break
             item = frame.ranked[frame.position]
             frame.position += 1
             obj = frame.remaining[item.index]
@@ -543,15 +672,16 @@ class VerifiedSearch:
             began = time.perf_counter()
             fresh = layer == len(frames)
             if fresh:
-                frames.append(self.evaluate(levels, remaining, layer))
+                frames.append(self.new_frame(levels, remaining))
             frame = frames[-1]
-            checks_before = frame.checked
+            checks_before, evaluated_before = frame.checked, frame.evaluated
+            seconds_before, outcomes_before = frame.seconds, dict(frame.outcomes)
             found = self.next_standing(frame, placements, placed, levels)
             chosen = None if found is None else found[0]
             trace.append(
                 LayerRecord(
                     layer=layer,
-                    candidates=frame.candidates if fresh else 0,
+                    candidates=frame.evaluated - evaluated_before,
                     valid=len(frame.ranked),
                     best_cost=None if chosen is None else chosen.trial.cost.cost,
                     chosen=None if chosen is None else frame.remaining[chosen.index].id,
@@ -560,8 +690,13 @@ class VerifiedSearch:
                         "revisit": not fresh,
                         "checked": frame.checked - checks_before,
                         "rank": None if chosen is None else chosen.rank,
-                        "outcomes": frame.outcomes if fresh else {},
-                        "evaluate_seconds": frame.seconds if fresh else 0.0,
+                        "outcomes": {
+                            k: n - outcomes_before.get(k, 0)
+                            for k, n in frame.outcomes.items()
+                            if n > outcomes_before.get(k, 0)
+                        },
+                        "evaluate_seconds": frame.seconds - seconds_before,
+                        "pruned": frame.candidates - frame.evaluated,
                     },
                 )
             )
@@ -600,15 +735,26 @@ class VerifiedSearch:
         )
 
     def confirmed(self, tower: tuple[Placement, ...]) -> tuple[Placement, ...]:
-        """``tower`` less as many top objects as it takes for the rest to stand in
-        ``confirm_standing`` of ``confirm_trials`` noisy builds (a single object stays)."""
+        """``tower`` less as many top objects as it takes for the rest to stand in verify's
+        nominal build (with ``retarget``, whose searches check re-targeted towers with builds
+        that move on at rest) and in ``confirm_standing`` of ``confirm_trials`` noisy builds
+        (a single object needs no noisy builds)."""
+        from stackplan.verify import settled_poses
+
         trials = self.check.confirm_trials
         by_id = {obj.id: obj for obj in self.objects}
-        while trials and len(tower) > 1:
+        while tower:
             objects = [by_id[p.object_id] for p in tower]
-            if self.stands_noisy(tower, objects, trials, self.check.confirm_standing):
+            if self.check.retarget and (
+                settled_poses(tower, objects, self.nominal, self.simulation) is None
+            ):
+                log.info("the tower of %d does not stand in verify's build", len(tower))
+            elif not trials or len(tower) == 1:
                 break
-            log.info("the tower of %d does not stand in confirmation; its top dropped", len(tower))
+            elif self.stands_noisy(tower, objects, trials, self.check.confirm_standing):
+                break
+            else:
+                log.info("the tower of %d does not stand in confirmation", len(tower))
             tower = tower[:-1]
         return tower
 
@@ -620,26 +766,6 @@ class VerifiedSearch:
             self.hulls[obj.id] = np.asarray(obj.load_mesh().convex_hull.vertices)
         patch = top_patch(rotation.apply(self.hulls[obj.id]))
         return top_quality(patch, StabilityWeights())
-
-    def rank(
-        self, remaining: Sequence[ObjectDef], results: Sequence[Sequence[Trial]]
-    ) -> list[_Ranked]:
-        """Valid candidates of finite cost, best first (ties keep the loop's order)."""
-        volumes = [obj.volume_m3 for obj in remaining]
-        ranked: list[_Ranked] = []
-        for index, trials in enumerate(results):
-            others = volumes[:index] + volumes[index + 1 :]
-            size = self.check.size_weight * order_share(volumes[index], others)
-            for trial in trials:
-                if trial.validity and trial.cost is not None and math.isfinite(trial.cost.cost):
-                    rank = math.log(max(trial.cost.cost, 1e-300)) + size
-                    if self.check.top_weight:
-                        rank += self.check.top_weight * (
-                            1.0 - self.top_quality(remaining[index], trial.cost.pose.rotation)
-                        )
-                    ranked.append(_Ranked(rank, len(ranked), index, trial))
-        ranked.sort(key=lambda r: (r.rank, r.order))
-        return ranked
 
 
 class VerifiedPlanner:
