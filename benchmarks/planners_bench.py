@@ -43,7 +43,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from stackplan import __version__
+from stackplan import __version__, library_versions
 from stackplan.errors import StackplanError
 from stackplan.experiments.config import PlannerEntry, SweepConfig
 from stackplan.experiments.executors import make_executor
@@ -299,7 +299,11 @@ def bench(args: argparse.Namespace) -> int:
         f"Objects: {'; '.join(used)}; verification noise 2 mm / 2 degrees, "
         f"{args.trials} noisy builds per plan.  \n"
         f"Machine: {platform.machine()}, Python {platform.python_version()}, stackplan "
-        f"{__version__}; this run took {elapsed / 60:.1f} min (including resumed work).\n\n" + text,
+        f"{__version__}; this run took {elapsed / 60:.1f} min (including resumed work).  \n"
+        "Libraries: "
+        + ", ".join(f"{name} {found}" for name, found in library_versions().items())
+        + ".\n\n"
+        + text,
     )
     return 0
 

@@ -18,4 +18,21 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+#: The libraries whose versions shape what preprocessing and planning produce: CoACD's parts,
+#: for one, move with the last digits of its input, so a scan preprocessed beside other
+#: versions of these can give other objects, and so other plans.
+LIBRARIES = ("numpy", "scipy", "trimesh", "coacd", "pybullet")
+
+
+def library_versions() -> dict[str, str]:
+    """The installed version of each of :data:`LIBRARIES` (``"not installed"`` if absent)."""
+    found = {}
+    for name in LIBRARIES:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = "not installed"
+    return found
+
+
+__all__ = ["LIBRARIES", "__version__", "library_versions"]

@@ -36,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 import trimesh
 
-from stackplan import __version__, paramcheck
+from stackplan import __version__, library_versions, paramcheck
 from stackplan.assets import ObjectSet, load_object_set, write_manifest, write_object_folder
 from stackplan.assets.objectdef import DEFAULT_FRICTION, DEFAULT_RESTITUTION
 from stackplan.errors import GeometryError, ParameterError, StackplanError
@@ -647,6 +647,7 @@ def preprocess_scan(
                 "dropped": [fragment.to_dict() for fragment in found.dropped],
                 "notes": found.notes,
                 "stackplan_version": __version__,
+                "libraries": library_versions(),
             },
         )
     report("write", 1, 1)

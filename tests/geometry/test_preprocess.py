@@ -151,6 +151,10 @@ def test_rock_scene_and_its_point_clouds_give_the_same_objects(rock_scans):
     kwargs = dict(workers=2, cache_dir=root / "cache")
     from_mesh = preprocess_scan(mesh, root / "m", CHEAP, **kwargs).objects
     assert len(from_mesh) == 4
+    # the manifest records the versions that shaped the objects (CoACD's parts among them)
+    libraries = from_mesh.manifest["libraries"]
+    assert libraries["trimesh"] == trimesh.__version__
+    assert libraries["coacd"] != "not installed" and set(libraries) >= {"numpy", "pybullet"}
     for scan, name in ((cloud, "c"), (ground_cloud, "g")):
         result = preprocess_scan(scan, root / name, CHEAP, **kwargs)
         assert len(result.objects) == 4, [f.to_dict() for f in result.dropped]

@@ -159,6 +159,15 @@ def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
     assert confirmed.status.value == "no_valid_candidate"
     # one failure is allowed of five: each too tall tower is built twice, the last five times
     assert noisy_heights == [4, 4, 3, 3, 2, 2, 2, 2, 2]
+    top = unconfirmed.object_ids
+    assert confirmed.extra["confirmation"] == {
+        "searched": 4,
+        "dropped": [
+            {"object": top[3], "objects": 4, "failed": "noisy"},
+            {"object": top[2], "objects": 3, "failed": "noisy"},
+        ],
+    }
+    assert unconfirmed.extra["confirmation"] == {"searched": 4, "dropped": []}
 
 
 def test_a_base_that_fails_its_confirmation_is_not_the_base(shrinking_boxes, monkeypatch):
@@ -361,31 +370,80 @@ def test_prune_must_be_a_switch():
         make_planner("verified", {"prune": 1})
 
 
-def test_retargeted_towers_get_verifys_build_once_and_the_top_goes_if_it_falls(
+def test_retargeted_towers_get_verifys_full_build_only_when_they_would_be_placed(
     shrinking_boxes, monkeypatch
 ):
     """With ``retarget`` the search checks towers with builds that move on at rest; verify's
-    nominal build (full times) runs on the final tower only, and drops its top while it falls."""
+    nominal build (full times) runs on a tower that has passed its noisy builds (then on the
+    planned poses if it falls), and on the final tower."""
     import stackplan.verify
 
-    real = stackplan.verify.settled_poses
-    full_builds = []
+    real_settled, real_build = stackplan.verify.settled_poses, stackplan.verify.build_stands
+    full_builds, noisy = [], {"fail_from": 99}
 
     def three_fall_in_full_times(placements, objects, params, simulation, *, rest_speed_mm_s=0.0):
         if not rest_speed_mm_s:
             full_builds.append(len(placements))
             if len(placements) >= 3:
                 return None  # pretend three boxes slide off once given verify's full times
-        return real(placements, objects, params, simulation, rest_speed_mm_s=rest_speed_mm_s)
+        return real_settled(
+            placements, objects, params, simulation, rest_speed_mm_s=rest_speed_mm_s
+        )
+
+    def noisy_builds(placements, *args, errors=None, **kwargs):
+        if errors is not None and len(placements) >= noisy["fail_from"]:
+            return False
+        return real_build(placements, *args, errors=errors, **kwargs)
 
     monkeypatch.setattr(stackplan.verify, "settled_poses", three_fall_in_full_times)
-    quick = {**QUICK, "retarget": True, "noise_trials": 0, "confirm_trials": 0}
+    monkeypatch.setattr(stackplan.verify, "build_stands", noisy_builds)
+    quick = {**QUICK, "retarget": True, "noise_trials": 1, "min_standing": 1.0}
+    quick["confirm_trials"] = 0
     plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
-    assert plan.object_ids == ("b0", "b1")
-    assert plan.status.value == "no_valid_candidate"
-    assert full_builds == [4, 3, 2]  # the search placed all four on rest-exit builds alone
+    assert plan.object_ids == ("b0", "b1")  # every third box is refused in the search
+    assert plan.extra["confirmation"] == {"searched": 2, "dropped": []}
+    threes = [n for n in full_builds if n == 3]
+    assert threes and len(threes) % 2 == 0  # the re-targeted tower, then the planned poses
+    assert full_builds[-1] == 2  # the final tower
+    # a tower that fails its noisy builds never gets the full build
     full_builds.clear()
+    noisy["fail_from"] = 2
+    base_only = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert base_only.object_ids == ("b0",)
+    assert max(full_builds) == 1
+    # without retarget every checked tower gets the full build, before its noisy builds
+    full_builds.clear()
+    noisy["fail_from"] = 99
     kept = run_planner(
         shrinking_boxes, planner="verified", parameters={**quick, "retarget": False}, seed=0
     )
-    assert kept.count == 2 and full_builds and max(full_builds) == 3  # refused in the search
+    assert kept.count == 2 and max(full_builds) == 3
+
+
+def test_the_confirmation_drops_a_retargeted_top_that_falls_in_verifys_build(
+    shrinking_boxes, monkeypatch
+):
+    """The final tower's full build can still fail where the search's did not (its lower
+    objects re-targeted since): the top goes, and the plan says why."""
+    import stackplan.verify
+
+    real = stackplan.verify.settled_poses
+    calls = {"n": 0}
+
+    def last_full_build_of_four_falls(
+        placements, objects, params, simulation, *, rest_speed_mm_s=0.0
+    ):
+        if not rest_speed_mm_s and len(placements) == 4:
+            calls["n"] += 1
+            if calls["n"] > 1:
+                return None  # the search's build of four stood, the confirmation's falls
+        return real(placements, objects, params, simulation, rest_speed_mm_s=rest_speed_mm_s)
+
+    monkeypatch.setattr(stackplan.verify, "settled_poses", last_full_build_of_four_falls)
+    quick = {**QUICK, "retarget": True, "noise_trials": 0, "confirm_trials": 0}
+    plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert plan.count == 3 and calls["n"] == 2
+    assert plan.status.value == "no_valid_candidate"
+    assert [(d["objects"], d["failed"]) for d in plan.extra["confirmation"]["dropped"]] == [
+        (4, "nominal")
+    ]

@@ -43,21 +43,23 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
 
 - ``retarget`` (flat stones): a checked tower's targets become the poses its objects rest at
   (found by a build that moves on at rest), and each new candidate is carried along with the
-  object it rests on; the final tower at those targets is built with verify's full times
-  (its top objects dropped until it stands), not every tower of the search. The
-  search tests candidates on the tower as planned (coarse convex parts, frozen) and places
-  them on the tower as it stands (fine parts, settled), which is lower by millimetres that add
-  up with height; on slabs that is what ends the rocks' settings' towers.
+  object it rests on; a tower at those targets that passes its noisy builds is built with
+  verify's full times too (the planned poses if it falls there), and so is the final tower
+  (its top objects dropped until it stands), not every checked tower. The search tests
+  candidates on the tower as planned (coarse convex parts, frozen) and places them on the
+  tower as it stands (fine parts, settled), which is lower by millimetres that add up with
+  height; on slabs that is what ends the rocks' settings' towers.
 - ``size_weight`` 3 (flat stones; 0 for rocks): large stones low.
 - ``offset_radius`` 0 (flat stones; 0.5 for rocks): a slab's flat top is over its centre, a
   broken rock's flat spot seldom is.
 
 Each kind's settings lose on the other kind (``docs/planners.md``, "Flat stones").
 
-The nominal check is verify's own nominal build (of the plan so far, or with ``retarget`` of
-the final plan), so a plan of this planner stands in ``stackplan verify`` by construction
-(same objects, same simulation); the noise check and the confirmation make it stand under
-placement errors too, at the price of the fragile placements a frozen tower accepts.
+The nominal check is verify's own nominal build (of the plan so far; with ``retarget``, of
+each tower that would be placed and of the final plan), so a plan of this planner stands in
+``stackplan verify`` by construction (same objects, same simulation); the noise check and the
+confirmation make it stand under placement errors too, at the price of the fragile placements
+a frozen tower accepts.
 ``docs/planners.md`` has the measurements.
 """
 
@@ -172,7 +174,8 @@ class CheckParams:
         A checked tower's targets become the poses its objects rest at when it is built (a
         nominal build that moves on at rest), and each candidate is placed on the object below
         where that object rests, at the pose the frozen-tower drop gave it relative to that
-        object; the final tower is built at those with verify's full times, and its top
+        object; a tower that passes its noisy builds is built at those with verify's full
+        times (at the planned poses if it falls there), and so is the final tower, its top
         dropped until it stands. False keeps the frozen-tower poses and builds every checked
         tower with verify's full times. ``None``: by ``stones``.
     """
@@ -447,8 +450,7 @@ class VerifiedSearch:
 
         tower = tuple(placements)
         if self.check.retarget:
-            # where the tower rests (a build that moves on at rest) becomes its targets; the
-            # tower at those is built with verify's full times once, when the search ends
+            # where the tower rests (a build that moves on at rest) becomes its targets
             settled = settled_poses(
                 tower,
                 objects,
@@ -458,11 +460,19 @@ class VerifiedSearch:
             )
             if settled is None:
                 return None
-            tower = retargeted(tower, settled)
+            planned, tower = tower, retargeted(tower, settled)
         elif settled_poses(tower, objects, self.nominal, self.simulation) is None:
             return None
         if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
             return None
+        if self.check.retarget and not self.full_build_stands(tower, objects):
+            # a tower that passed the builds that move on at rest, built with verify's full
+            # times: once per candidate that would be placed, not once per check
+            tower = planned
+            if not self.full_build_stands(tower, objects) or not self.stands_noisy(
+                tower, objects, self.check.noise_trials, self.check.min_standing
+            ):
+                return None
         if len(tower) == 1 and self.check.confirm_base:
             # the confirmation never drops the base, so it is confirmed here
             if not self.stands_noisy(
@@ -470,6 +480,14 @@ class VerifiedSearch:
             ):
                 return None
         return tower
+
+    def full_build_stands(
+        self, placements: Sequence[Placement], objects: Sequence[ObjectDef]
+    ) -> bool:
+        """Does the tower stand in verify's own nominal build (full times)?"""
+        from stackplan.verify import settled_poses
+
+        return settled_poses(placements, objects, self.nominal, self.simulation) is not None
 
     def stands_noisy(
         self,
@@ -722,7 +740,7 @@ class VerifiedSearch:
             levels.pop()
         if status is not Status.NO_VALID_CANDIDATE:
             best = tuple(placements)
-        confirmed = self.confirmed(best)
+        confirmed, dropped = self.confirmed(best)
         if len(confirmed) < len(best):
             # the top placement did not stand up to the confirmation: it was not valid after all
             status = Status.NO_VALID_CANDIDATE
@@ -732,31 +750,39 @@ class VerifiedSearch:
             status=status,
             trace=tuple(trace),
             planning_seconds=time.perf_counter() - start,
+            extra={"confirmation": {"searched": len(confirmed) + len(dropped), "dropped": dropped}},
         )
 
-    def confirmed(self, tower: tuple[Placement, ...]) -> tuple[Placement, ...]:
+    def confirmed(
+        self, tower: tuple[Placement, ...]
+    ) -> tuple[tuple[Placement, ...], list[dict[str, Any]]]:
         """``tower`` less as many top objects as it takes for the rest to stand in verify's
         nominal build (with ``retarget``, whose searches check re-targeted towers with builds
         that move on at rest) and in ``confirm_standing`` of ``confirm_trials`` noisy builds
-        (a single object needs no noisy builds)."""
+        (a single object needs no noisy builds), and a record of each object dropped (its id,
+        the height of the tower it topped and the build that tower failed)."""
         from stackplan.verify import settled_poses
 
         trials = self.check.confirm_trials
         by_id = {obj.id: obj for obj in self.objects}
+        dropped: list[dict[str, Any]] = []
         while tower:
             objects = [by_id[p.object_id] for p in tower]
             if self.check.retarget and (
                 settled_poses(tower, objects, self.nominal, self.simulation) is None
             ):
                 log.info("the tower of %d does not stand in verify's build", len(tower))
+                failed = "nominal"
             elif not trials or len(tower) == 1:
                 break
             elif self.stands_noisy(tower, objects, trials, self.check.confirm_standing):
                 break
             else:
                 log.info("the tower of %d does not stand in confirmation", len(tower))
+                failed = "noisy"
+            dropped.append({"object": tower[-1].object_id, "objects": len(tower), "failed": failed})
             tower = tower[:-1]
-        return tower
+        return tower, dropped
 
     def top_quality(self, obj: ObjectDef, rotation: Rotation) -> float:
         """How good a base ``obj`` at ``rotation`` makes for the next object, in [0, 1]: the
