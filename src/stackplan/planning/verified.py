@@ -327,7 +327,6 @@ class _Frame:
     outcomes: dict[str, int] = field(default_factory=dict)
     seconds: float = 0.0
     evaluated: int = 0  # candidates evaluated so far
-    reported: int = 0  # candidates evaluated when the layer record was last written
     position: int = 0  # next candidate in ``ranked`` to look at
     checked: int = 0  # towers built so far
     dead_ends: set[str] = field(default_factory=set)  # objects placed here that led nowhere
@@ -461,15 +460,19 @@ class VerifiedSearch:
             if settled is None:
                 return None
             planned, tower = tower, retargeted(tower, settled)
-        elif settled_poses(tower, objects, self.nominal, self.simulation) is None:
+        elif not self.full_build_stands(tower, objects):
             return None
         if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
             return None
         if self.check.retarget and not self.full_build_stands(tower, objects):
             # a tower that passed the builds that move on at rest, built with verify's full
-            # times: once per candidate that would be placed, not once per check
+            # times: once per candidate that would be placed, not once per check. Its planned
+            # poses next (without a rest exit, the build that found where it rests was that
+            # build already)
             tower = planned
-            if not self.full_build_stands(tower, objects) or not self.stands_noisy(
+            if self.check.rest_speed_mm_s and not self.full_build_stands(tower, objects):
+                return None
+            if not self.stands_noisy(
                 tower, objects, self.check.noise_trials, self.check.min_standing
             ):
                 return None
@@ -758,19 +761,17 @@ class VerifiedSearch:
     ) -> tuple[tuple[Placement, ...], list[dict[str, Any]]]:
         """``tower`` less as many top objects as it takes for the rest to stand in verify's
         nominal build (with ``retarget``, whose searches check re-targeted towers with builds
-        that move on at rest) and in ``confirm_standing`` of ``confirm_trials`` noisy builds
+        that move on at rest, and with full times only the towers that would be placed, whose
+        lower objects were re-targeted since) and in ``confirm_standing`` of
+        ``confirm_trials`` noisy builds
         (a single object needs no noisy builds), and a record of each object dropped (its id,
         the height of the tower it topped and the build that tower failed)."""
-        from stackplan.verify import settled_poses
-
         trials = self.check.confirm_trials
         by_id = {obj.id: obj for obj in self.objects}
         dropped: list[dict[str, Any]] = []
         while tower:
             objects = [by_id[p.object_id] for p in tower]
-            if self.check.retarget and (
-                settled_poses(tower, objects, self.nominal, self.simulation) is None
-            ):
+            if self.check.retarget and not self.full_build_stands(tower, objects):
                 log.info("the tower of %d does not stand in verify's build", len(tower))
                 failed = "nominal"
             elif not trials or len(tower) == 1:
