@@ -297,6 +297,12 @@ def choose_stones(
     return kind, record
 
 
+def half_hull_area(obj: ObjectDef) -> float:
+    """Half the surface area of ``obj``'s convex hull, m^2: the most its shadow covers (the
+    pruning bound's area, :meth:`VerifiedSearch.rank_bounds`, before ``AREA_HEADROOM``)."""
+    return 0.5 * float(obj.load_mesh().convex_hull.area)
+
+
 @dataclass(frozen=True)
 class _Ranked:
     rank: float
@@ -568,9 +574,9 @@ class VerifiedSearch:
         return bounds
 
     def half_area(self, obj: ObjectDef) -> float:
-        """Half the surface area of ``obj``'s convex hull, m^2: the most its shadow covers."""
+        """:func:`half_hull_area` of ``obj``, computed once per object."""
         if obj.id not in self.half_areas:
-            self.half_areas[obj.id] = 0.5 * float(obj.load_mesh().convex_hull.area)
+            self.half_areas[obj.id] = half_hull_area(obj)
         return self.half_areas[obj.id]
 
     def expand(self, frame: _Frame, position: int, layer: int) -> None:
