@@ -16,8 +16,9 @@ by ``stackplan verify``, without and with placement noise. Three sweeps:
 * ``flat10`` (with ``--flat-sets N``): N subsets of 10 of a set of slabs only (``stackplan
   rocks --count 20 --seed 3 --kinds slab --ground``, or ``--flat-objects DIR``), greedy-30,
   ``verified`` with one and four backtracks (both take the flat-stones settings there by
-  themselves) and with the rocks' settings forced (``verified-rocks``): how far the planners
-  go where the stones offer flat tops.
+  themselves), with the rocks' settings forced (``verified-rocks``) and without the leveling
+  yaws and the confirmation at each check (``verified-unlevelled``): how far the planners go
+  where the stones offer flat tops.
 
 It prints one table (median and mean tower count, verify standing rate without noise and the
 mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
@@ -64,19 +65,22 @@ MAIN = (
     PlannerEntry("verified", "verified-b0", {"backtracks": 0}),
     PlannerEntry("verified", "verified-b4", {"backtracks": 4}),
     PlannerEntry("stable", "stable", {}),
-    # the flat-stones settings (re-targeting, large stones low, drops over the centre),
-    # forced on rocks
+    # the flat-stones settings (re-targeting, large stones low, drops over the centre,
+    # leveling yaws, each tower confirmed when checked), forced on rocks
     PlannerEntry("verified", "verified-flat", {"stones": "flat"}),
 )
 
 
 #: Flat stones: the planners that matter on a set of slabs only. There the default takes the
-#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings.
+#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings, and
+#: ``verified-unlevelled`` the flat-stones settings without leveling yaws and without the
+#: confirmation at each check (the flat-stones settings before those two).
 FLAT = (
     MAIN[0],
     MAIN[1],
     MAIN[3],
     PlannerEntry("verified", "verified-rocks", {"stones": "rocks"}),
+    PlannerEntry("verified", "verified-unlevelled", {"level": "off", "confirm_each": False}),
 )
 FLAT_SEED = 3
 FLAT_COUNT = 20

@@ -145,7 +145,8 @@ def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
         return real(placements, *args, **kwargs)
 
     monkeypatch.setattr(stackplan.verify, "build_stands", fragile_above_two)
-    quick = {**QUICK, "noise_trials": 0, "confirm_trials": 0}
+    # the final confirmation, not the one at each check that flat stones (boxes) get
+    quick = {**QUICK, "noise_trials": 0, "confirm_trials": 0, "confirm_each": False}
     unconfirmed = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
     assert unconfirmed.count == 4 and not noisy_heights
     confirmed = run_planner(
@@ -301,8 +302,11 @@ def test_the_kind_of_stone_sets_only_the_parameters_left_unset():
     check = make_planner("verified", {"size_weight": 1.0}).check
     flat = check.for_stones("flat")
     assert (flat.size_weight, flat.offset_radius, flat.retarget) == (1.0, 0.0, True)
+    assert (flat.level, flat.confirm_each) == ("yaw", True)
     rocks = check.for_stones("rocks")
     assert (rocks.size_weight, rocks.offset_radius, rocks.retarget) == (1.0, 0.5, False)
+    assert (rocks.level, rocks.confirm_each) == ("off", False)
+    assert make_planner("verified", {"level": "off"}).check.for_stones("flat").level == "off"
     with pytest.raises(ParameterError, match="stones must be 'auto', 'rocks' or 'flat'"):
         make_planner("verified", {"stones": "slabs"})
     with pytest.raises(ParameterError, match="offset_radius must be None or a number >= 0"):
@@ -398,7 +402,7 @@ def test_retargeted_towers_get_verifys_full_build_only_when_they_would_be_placed
     monkeypatch.setattr(stackplan.verify, "settled_poses", three_fall_in_full_times)
     monkeypatch.setattr(stackplan.verify, "build_stands", noisy_builds)
     quick = {**QUICK, "retarget": True, "noise_trials": 1, "min_standing": 1.0}
-    quick["confirm_trials"] = 0
+    quick.update(confirm_trials=0, confirm_each=False)  # the final tower's full build
     plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
     assert plan.object_ids == ("b0", "b1")  # every third box is refused in the search
     assert plan.extra["confirmation"] == {"searched": 2, "dropped": []}
@@ -441,9 +445,97 @@ def test_the_confirmation_drops_a_retargeted_top_that_falls_in_verifys_build(
 
     monkeypatch.setattr(stackplan.verify, "settled_poses", last_full_build_of_four_falls)
     quick = {**QUICK, "retarget": True, "noise_trials": 0, "confirm_trials": 0}
+    quick["confirm_each"] = False  # with it, the final tower is the checked one, not rebuilt
     plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
     assert plan.count == 3 and calls["n"] == 2
     assert plan.status.value == "no_valid_candidate"
     assert [(d["objects"], d["failed"]) for d in plan.extra["confirmation"]["dropped"]] == [
         (4, "nominal")
     ]
+
+
+def tapered_slab(size: float = 0.1, thickness: float = 0.02, taper_deg: float = 8.0):
+    """A square slab whose top rises by ``taper_deg`` across it: a flat base, a tilted top."""
+    half, rise = size / 2.0, size * np.tan(np.radians(taper_deg))
+    corners = [(x, y) for x in (-half, half) for y in (-half, half)]
+    bottom = [(x, y, 0.0) for x, y in corners]
+    top = [(x, y, thickness + rise * (x + half) / size) for x, y in corners]
+    return trimesh.convex.convex_hull(np.array(bottom + top))
+
+
+def test_the_leveling_yaw_turns_a_wedge_against_the_tilt_below():
+    from scipy.spatial.transform import Rotation
+
+    from stackplan.planning.verified import leveling_yaw
+
+    tilted = Rotation.from_euler("x", 10.0, degrees=True).apply([0.0, 0.0, 1.0])
+    yaw = leveling_yaw(tilted, tilted)
+    assert np.degrees(yaw) == pytest.approx(180.0)
+    # laid on the tilted top, the wedge turned half round has a level top
+    lay = Rotation.from_euler("x", 10.0, degrees=True)
+    assert (lay * Rotation.from_euler("z", yaw)).apply(tilted)[2] == pytest.approx(1.0)
+    assert (lay * Rotation.from_euler("z", 0.0)).apply(tilted)[2] < np.cos(np.radians(19.0))
+    # on a level top the wedge's own tilt cannot be taken out: any yaw is as good, and the
+    # planner keeps its random one
+    assert leveling_yaw(np.array([0.0, 0.0, 1.0]), tilted) is None
+
+
+def _top_tilts_deg(plan, object_set) -> list[float]:
+    from stackplan.planning.resting import top_patch
+
+    tilts = []
+    for step in plan.placements:
+        hull = object_set.get(step.object_id).load_mesh().convex_hull.vertices
+        tilts.append(float(np.degrees(top_patch(step.pose.rotation.apply(hull)).tilt_rad)))
+    return tilts
+
+
+def test_leveled_tapered_slabs_keep_the_top_level(make_set):
+    """Four slabs that each taper by 8 degrees: turned against the tilt below, every other one
+    cancels the taper, and the tower's top stays within a few degrees of level."""
+    slabs = make_set({f"t{i}": tapered_slab(0.1 - 0.01 * i) for i in range(4)})
+    quick = {**QUICK, "noise_trials": 0, "confirm_trials": 0, "level": "yaw"}
+    plan = run_planner(slabs, planner="verified", parameters=quick, seed=0)
+    assert plan.count == 4
+    tilts = _top_tilts_deg(plan, slabs)
+    assert tilts[0] == pytest.approx(8.0, abs=1.0)  # the base lies flat: its top tapers
+    assert max(tilts[1::2]) < 3.0  # the second and fourth cancel the taper below
+    assert max(tilts) < 11.0
+    unleveled = run_planner(slabs, planner="verified", parameters={**quick, "level": "off"}, seed=0)
+    assert max(_top_tilts_deg(unleveled, slabs)[1::2]) > 3.0  # random yaws: the tilts add up
+    with pytest.raises(ParameterError, match="level must be 'off' or 'yaw', got 'up'"):
+        make_planner("verified", {"level": "up"})
+
+
+def test_confirm_each_refuses_a_tower_that_fails_the_confirmation_when_it_is_checked(
+    shrinking_boxes, monkeypatch
+):
+    import stackplan.verify
+
+    real = stackplan.verify.build_stands
+    builds: dict[tuple, int] = {}
+
+    def tall_towers_tip_now_and_then(placements, *args, errors=None, **kwargs):
+        # a tower of three or more falls in its 5th and 6th noisy builds: it passes a layer's
+        # four and fails a confirmation of ten that allows one fall
+        if errors is not None and len(placements) >= 3:
+            key = (*(p.object_id for p in placements), *placements[-1].pose.position.round(6))
+            builds[key] = builds.get(key, 0) + 1
+            return builds[key] not in (5, 6)
+        return real(placements, *args, errors=errors, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", tall_towers_tip_now_and_then)
+    at_the_end = run_planner(
+        shrinking_boxes, planner="verified", parameters={**QUICK, "confirm_each": False}, seed=0
+    )
+    assert at_the_end.count == 2
+    assert at_the_end.extra["confirmation"]["searched"] >= 3  # dropped by the confirmation
+    builds.clear()
+    each = run_planner(
+        shrinking_boxes, planner="verified", parameters={**QUICK, "confirm_each": True}, seed=0
+    )
+    assert each.count == 2
+    # refused when checked: four builds, then the confirmation's until the second fall
+    assert builds and set(builds.values()) == {6}
+    assert each.extra["confirmation"] == {"searched": 2, "dropped": []}
+    assert sum(r.extra["checked"] for r in each.trace if r.layer == 2) >= 1

@@ -33,7 +33,9 @@ changes what counts as valid and what happens when the best candidate is not:
 5. **Confirmation.** The tallest tower is built ``confirm_trials`` more times under the same
    noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped (never
    the base; ``confirm_base`` confirms a base when it is checked). With ``retarget`` it must
-   also stand in verify's nominal build first.
+   also stand in verify's nominal build first. With ``confirm_each`` every checked tower that
+   passes its noisy builds is confirmed instead, before it is placed, and the final tower
+   needs nothing more.
 
 **Two kinds of stone.** ``stones`` (``"auto"`` by default) sets three parameters by the shape
 of the objects, unless they are given: when at least two thirds of the objects are flat (one
@@ -52,6 +54,11 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
 - ``size_weight`` 3 (flat stones; 0 for rocks): large stones low.
 - ``offset_radius`` 0 (flat stones; 0.5 for rocks): a slab's flat top is over its centre, a
   broken rock's flat spot seldom is.
+- ``level`` ``"yaw"`` (flat stones; ``"off"`` for rocks): a resting pose's first yaw on a
+  tower is the one that leaves the most nearly level top, so the tapers of the slabs do not
+  add up.
+- ``confirm_each`` (flat stones): a tower is confirmed when it is checked, not once at the
+  end, so the search goes on where the confirmation would only have cut the tower down.
 
 Each kind's settings lose on the other kind (``docs/planners.md``, "Flat stones").
 
@@ -178,6 +185,18 @@ class CheckParams:
         times (at the planned poses if it falls there), and so is the final tower, its top
         dropped until it stands. False keeps the frozen-tower poses and builds every checked
         tower with verify's full times. ``None``: by ``stones``.
+    confirm_each : bool or None
+        A checked tower that passes its ``noise_trials`` builds is built under noise until it
+        has had ``confirm_trials`` (those passed count) before it is placed, and must stand in
+        ``confirm_standing`` of them, or the next candidate is checked; the final tower then
+        needs no confirmation. The search goes on from a tower the confirmation would have cut
+        down, at the price of ``confirm_trials - noise_trials`` more builds of every tower that
+        passes its noisy builds. ``None``: by ``stones``.
+    level : str or None
+        ``"yaw"``: on a tower, the first yaw of every resting pose is the one that leaves the
+        most nearly level top (:func:`leveling_yaw`; the others evenly spaced from it), where
+        both the top below and the pose have a top patch; ``"off"``: a random phase.
+        ``None``: by ``stones``.
     """
 
     stones: str = field(
@@ -229,6 +248,14 @@ class CheckParams:
         default=True,
         metadata={"help": "leave out objects whose candidates cannot rank among those checked"},
     )
+    confirm_each: bool | None = field(
+        default=None,
+        metadata={"help": "a checked tower is confirmed before it is placed (unset: stones)"},
+    )
+    level: str | None = field(
+        default=None,
+        metadata={"help": "'off' or 'yaw': resting poses turned to level the top (unset: stones)"},
+    )
 
     def __post_init__(self) -> None:
         paramcheck.integers(
@@ -240,12 +267,14 @@ class CheckParams:
         if self.resting_poses and not self.resting_yaws:
             raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
         paramcheck.one_of(self, "stones", ("auto", *STONE_SETTINGS))
+        if self.level is not None:
+            paramcheck.one_of(self, "level", ("off", "yaw"))
         paramcheck.numbers(self, ("size_weight", "offset_radius"), optional=True)
         paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg", "rest_speed_mm_s"))
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
         paramcheck.flags(self, ("confirm_base", "prune"))
-        paramcheck.flags(self, ("retarget",), optional=True)
+        paramcheck.flags(self, ("retarget", "confirm_each"), optional=True)
         paramcheck.typed(self)
 
     def for_stones(self, kind: str) -> CheckParams:
@@ -257,13 +286,24 @@ class CheckParams:
 
 #: What ``stones`` sets, for the parameters left unset. Rocks: the paper's ranking and drops
 #: spread over the top, where a broken rock's flat spot seldom sits over its centre. Flat
-#: stones: the targets where the built tower rests, large stones low and every drop over the
-#: centre of the top. Each set loses on the other kind of stone (``docs/planners.md``, "Flat
-#: stones"): on 5 sets of 10 slabs, a median of 8 stacked, every plan robust, against 4 with
-#: the rocks' settings; on the benchmark's rocks, 2 against 3.
+#: stones: the targets where the built tower rests, large stones low, every drop over the
+#: centre of the top, each slab turned to level the top, and each tower confirmed before it
+#: is placed. The measurements are in ``docs/planners.md``, "Flat stones".
 STONE_SETTINGS: dict[str, dict[str, Any]] = {
-    "rocks": {"size_weight": 0.0, "offset_radius": 0.5, "retarget": False},
-    "flat": {"size_weight": 3.0, "offset_radius": 0.0, "retarget": True},
+    "rocks": {
+        "size_weight": 0.0,
+        "offset_radius": 0.5,
+        "retarget": False,
+        "level": "off",
+        "confirm_each": False,
+    },
+    "flat": {
+        "size_weight": 3.0,
+        "offset_radius": 0.0,
+        "retarget": True,
+        "level": "yaw",
+        "confirm_each": True,
+    },
 }
 #: A candidate's area of support is taken to be at most this times half the surface of the
 #: convex hull of the candidate and of the top object (see :meth:`VerifiedSearch.rank_bounds`;
@@ -389,6 +429,33 @@ def on_target(pose: Pose, planned: Pose, target: Pose) -> Pose:
     return Pose.from_matrix(target.matrix() @ np.linalg.inv(planned.matrix()) @ pose.matrix())
 
 
+def _allowed_falls(trials: int, share: float) -> int:
+    """How many of ``trials`` builds may fall when ``share`` of them must stand."""
+    return math.floor(trials * (1.0 - share) + 1e-9)
+
+
+def leveling_yaw(
+    below: np.ndarray, above: np.ndarray, *, steps: int = 72, min_gain_deg: float = 0.5
+) -> float | None:
+    """The yaw (radians, of ``steps`` evenly spaced) that leaves the most nearly level top, or
+    ``None`` where no yaw levels it ``min_gain_deg`` more than another.
+
+    An object in a resting pose (base down, its top's upward normal ``above``) that comes to
+    rest flat on a top of upward normal ``below`` is tilted by the rotation that takes the
+    vertical to ``below``; its new top's normal is then that tilt of the yawed ``above``. A
+    slab's two faces are seldom parallel, and at random yaws their tapers add up layer by
+    layer; turned against the tilt below, each slab takes it out. On a level top (or with a
+    top parallel to the base) the yaw makes no difference.
+    """
+    tilt = Rotation.align_vectors([below], [[0.0, 0.0, 1.0]])[0]
+    yaws = np.linspace(0.0, 2.0 * np.pi, steps, endpoint=False)
+    tops = tilt.apply(Rotation.from_euler("z", yaws[:, None]).apply(above))
+    tilts = np.degrees(np.arccos(np.clip(tops[:, 2], -1.0, 1.0)))
+    if tilts.max() - tilts.min() < min_gain_deg:
+        return None
+    return float(yaws[int(np.argmin(tilts))])
+
+
 class VerifiedSearch:
     """One search of the ``verified`` planner (see the module docstring), with ``check`` set
     for one kind of stone (:meth:`CheckParams.for_stones`) and the objects' resting ``poses``
@@ -408,7 +475,13 @@ class VerifiedSearch:
     ) -> None:
         from stackplan.verify import VerifyParams
 
-        if None in (check.size_weight, check.offset_radius, check.retarget):
+        if None in (
+            check.size_weight,
+            check.offset_radius,
+            check.retarget,
+            check.level,
+            check.confirm_each,
+        ):
             raise ParameterError("a search needs check parameters set for a kind of stone")
         self.objects = list(objects)
         self.paper, self.check, self.simulation = paper, check, simulation
@@ -434,8 +507,14 @@ class VerifiedSearch:
         ]
         offsets = [(0.0, 0.0)] * len(drawn)
         yaws = self.check.resting_yaws
+        below = self.top_normal(levels[-1].obj, levels[-1].pose.rotation) if levels else None
         for rest in self.resting[obj.id]:
             phase = float(self.rng.uniform(0.0, 2.0 * np.pi))
+            if below is not None and self.check.level == "yaw":
+                above = self.top_normal(obj, rest)
+                level = None if above is None else leveling_yaw(below, above)
+                if level is not None:
+                    phase = level
             for k in range(yaws):
                 turn = Rotation.from_euler("z", phase + 2.0 * np.pi * k / yaws)
                 drawn.append(turn * rest)
@@ -468,7 +547,8 @@ class VerifiedSearch:
             planned, tower = tower, retargeted(tower, settled)
         elif not self.full_build_stands(tower, objects):
             return None
-        if not self.stands_noisy(tower, objects, self.check.noise_trials, self.check.min_standing):
+        falls = self.noisy_falls(tower, objects, self.check.noise_trials, self.check.min_standing)
+        if falls is None:
             return None
         if self.check.retarget and not self.full_build_stands(tower, objects):
             # a tower that passed the builds that move on at rest, built with verify's full
@@ -478,15 +558,23 @@ class VerifiedSearch:
             tower = planned
             if self.check.rest_speed_mm_s and not self.full_build_stands(tower, objects):
                 return None
-            if not self.stands_noisy(
+            falls = self.noisy_falls(
                 tower, objects, self.check.noise_trials, self.check.min_standing
-            ):
+            )
+            if falls is None:
                 return None
         if len(tower) == 1 and self.check.confirm_base:
             # the confirmation never drops the base, so it is confirmed here
             if not self.stands_noisy(
                 tower, objects, self.check.confirm_trials, self.check.confirm_standing
             ):
+                return None
+        elif len(tower) > 1 and self.check.confirm_each and self.check.confirm_trials:
+            # the confirmation now, the builds just made counting towards its trials
+            trials, share = self.check.confirm_trials, self.check.confirm_standing
+            more = trials - self.check.noise_trials
+            allowed = _allowed_falls(trials, share) - falls
+            if allowed < 0 or self.noisy_falls(tower, objects, more, allowed=allowed) is None:
                 return None
         return tower
 
@@ -507,11 +595,25 @@ class VerifiedSearch:
     ) -> bool:
         """Does the tower stand in at least ``share`` of ``trials`` noisy builds (each from
         its own child of the planner's generator)? Stops once the answer is no."""
+        return self.noisy_falls(placements, objects, trials, share) is not None
+
+    def noisy_falls(
+        self,
+        placements: Sequence[Placement],
+        objects: Sequence[ObjectDef],
+        trials: int,
+        share: float = 1.0,
+        *,
+        allowed: int | None = None,
+    ) -> int | None:
+        """In how many of ``trials`` noisy builds the tower falls, or ``None`` as soon as that
+        is more than ``allowed`` (by default, as many as ``share`` standing leaves)."""
         from stackplan.verify import build_stands, placement_errors
 
-        if not trials:
-            return True
-        allowed = math.floor(trials * (1.0 - share) + 1e-9)
+        if allowed is None:
+            allowed = _allowed_falls(trials, share)
+        if trials <= 0:
+            return 0
         failures = 0
         for child in self.rng.spawn(trials):
             errors = placement_errors(len(placements), self.noisy, child)
@@ -525,8 +627,8 @@ class VerifiedSearch:
             ):
                 failures += 1
                 if failures > allowed:
-                    return False
-        return True
+                    return None
+        return failures
 
     def new_frame(self, levels: Sequence[Level], remaining: Sequence[ObjectDef]) -> _Frame:
         """One layer's candidates on ``levels``, drawn for every remaining object (in the
@@ -773,6 +875,9 @@ class VerifiedSearch:
         (a single object needs no noisy builds), and a record of each object dropped (its id,
         the height of the tower it topped and the build that tower failed)."""
         trials = self.check.confirm_trials
+        if self.check.confirm_each:
+            # every tower placed was confirmed (and with retarget fully built) when checked
+            return tower, []
         by_id = {obj.id: obj for obj in self.objects}
         dropped: list[dict[str, Any]] = []
         while tower:
@@ -791,14 +896,23 @@ class VerifiedSearch:
             tower = tower[:-1]
         return tower, dropped
 
+    def top_normal(self, obj: ObjectDef, rotation: Rotation) -> np.ndarray | None:
+        """The upward normal of ``obj``'s flattest, widest top patch at ``rotation``, or
+        ``None`` where it has none level enough (:func:`~stackplan.planning.resting.top_patch`)."""
+        patch = top_patch(rotation.apply(self.hull(obj)))
+        return None if patch.area_m2 <= 0.0 else np.asarray(patch.normal, dtype=float)
+
+    def hull(self, obj: ObjectDef) -> np.ndarray:
+        """The vertices of ``obj``'s convex hull, computed once per object."""
+        if obj.id not in self.hulls:
+            self.hulls[obj.id] = np.asarray(obj.load_mesh().convex_hull.vertices)
+        return self.hulls[obj.id]
+
     def top_quality(self, obj: ObjectDef, rotation: Rotation) -> float:
         """How good a base ``obj`` at ``rotation`` makes for the next object, in [0, 1]: the
         radius of the largest circle inside its flattest, widest top patch over 3 cm, times
         ``1 - tilt / 10 degrees`` (:func:`~stackplan.planning.stability.top_quality`)."""
-        if obj.id not in self.hulls:
-            self.hulls[obj.id] = np.asarray(obj.load_mesh().convex_hull.vertices)
-        patch = top_patch(rotation.apply(self.hulls[obj.id]))
-        return top_quality(patch, StabilityWeights())
+        return top_quality(top_patch(rotation.apply(self.hull(obj))), StabilityWeights())
 
 
 class VerifiedPlanner:
