@@ -488,6 +488,7 @@ class VerifiedSearch:
         self.rng, self.evaluator, self.progress = rng, evaluator, progress
         self.resting = {obj.id: resting_rotations(poses[obj.id], check) for obj in objects}
         self.hulls: dict[str, np.ndarray] = {}
+        self.resting_tops: dict[str, list[np.ndarray | None]] = {}
         self.half_areas: dict[str, float] = {}
         self.nominal = VerifyParams(settle_s=check.settle_s, hold_s=check.hold_s)
         self.noisy = dataclasses.replace(
@@ -508,10 +509,10 @@ class VerifiedSearch:
         offsets = [(0.0, 0.0)] * len(drawn)
         yaws = self.check.resting_yaws
         below = self.top_normal(levels[-1].obj, levels[-1].pose.rotation) if levels else None
-        for rest in self.resting[obj.id]:
+        for k_rest, rest in enumerate(self.resting[obj.id]):
             phase = float(self.rng.uniform(0.0, 2.0 * np.pi))
             if below is not None and self.check.level == "yaw":
-                above = self.top_normal(obj, rest)
+                above = self.resting_top(obj, k_rest)
                 level = None if above is None else leveling_yaw(below, above)
                 if level is not None:
                     phase = level
@@ -874,10 +875,10 @@ class VerifiedSearch:
         ``confirm_trials`` noisy builds
         (a single object needs no noisy builds), and a record of each object dropped (its id,
         the height of the tower it topped and the build that tower failed)."""
-        trials = self.check.confirm_trials
         if self.check.confirm_each:
             # every tower placed was confirmed (and with retarget fully built) when checked
             return tower, []
+        trials = self.check.confirm_trials
         by_id = {obj.id: obj for obj in self.objects}
         dropped: list[dict[str, Any]] = []
         while tower:
@@ -901,6 +902,13 @@ class VerifiedSearch:
         ``None`` where it has none level enough (:func:`~stackplan.planning.resting.top_patch`)."""
         patch = top_patch(rotation.apply(self.hull(obj)))
         return None if patch.area_m2 <= 0.0 else np.asarray(patch.normal, dtype=float)
+
+    def resting_top(self, obj: ObjectDef, index: int) -> np.ndarray | None:
+        """:meth:`top_normal` of ``obj`` in its ``index``-th resting pose (yaw not applied),
+        computed once per pose: every layer draws the same poses."""
+        if obj.id not in self.resting_tops:
+            self.resting_tops[obj.id] = [self.top_normal(obj, r) for r in self.resting[obj.id]]
+        return self.resting_tops[obj.id][index]
 
     def hull(self, obj: ObjectDef) -> np.ndarray:
         """The vertices of ``obj``'s convex hull, computed once per object."""
