@@ -8,7 +8,8 @@ benchmark's own draws (objects and seeds), without running the whole benchmark.
 Each run is planned with the recorded run's planner, its recorded parameters updated by the
 ``--param`` given, its seed and its objects (``stackplan plan DIR --ids IDS --seed SEED``),
 and verified with its verify seed at 2 mm / 2 degrees with ``--trials`` noisy builds (the
-benchmark's settings). ``--out`` writes one JSON line per run (atomically). The development
+benchmark's settings). The table says whether each plan has exactly the recorded plan file's
+steps. ``--out`` writes one JSON line per run (atomically). The development
 sweeps of docs/planners.md that name this script come from it.
 """
 
@@ -22,30 +23,32 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from stackplan.assets import load_object_set
+from stackplan.cli.plan import parse_param
 from stackplan.errors import ParameterError, StackplanError
 from stackplan.experiments.results import RunRecord, read_results
 from stackplan.fileio import atomic_write_text
+from stackplan.planning.planfile import Plan, load_plan
 from stackplan.planning.registry import make_planner
 
 
-def parse_param(text: str) -> tuple[str, Any]:
-    """``KEY=VALUE``, the value as JSON where it parses, else a string (as ``stackplan plan``)."""
-    key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise ParameterError(f"--param {text!r}: expected KEY=VALUE")
-    try:
-        return key.strip(), json.loads(value)
-    except json.JSONDecodeError:
-        return key.strip(), value
+def same_steps(a: Plan, b: Plan) -> bool:
+    """Do two plans place the same objects at exactly the same poses?"""
+    return a.object_ids == b.object_ids and all(
+        np.array_equal(x.pose.position, y.pose.position)
+        and np.array_equal(x.pose.quaternion_xyzw, y.pose.quaternion_xyzw)
+        for x, y in zip(a.placements, b.placements, strict=True)
+    )
 
 
-def replan(job: tuple[str, RunRecord, dict[str, Any], int]) -> dict[str, Any]:
+def replan(job: tuple[str, RunRecord, dict[str, Any], int, str | None]) -> dict[str, Any]:
     """Plan and verify one run; a process of the pool runs it."""
-    from stackplan.assets import load_object_set
     from stackplan.planning.api import run_planner
     from stackplan.verify import VerifyParams, verify_plan
 
-    objects_dir, record, changes, trials = job
+    objects_dir, record, changes, trials, recorded_plan = job
     object_set = load_object_set(objects_dir)
     began = time.perf_counter()
     plan = run_planner(
@@ -73,8 +76,17 @@ def replan(job: tuple[str, RunRecord, dict[str, Any], int]) -> dict[str, Any]:
         "standing_rate": report.standing_rate,
         "planning_seconds": seconds,
         "confirmation": plan.extra.get("confirmation"),
+        "same_steps": None if recorded_plan is None else same_steps(plan, load_plan(recorded_plan)),
         "recorded": {"count": record.count, "standing_rate": record.standing_rate},
     }
+
+
+def _existing(path: Path | None) -> str | None:
+    return str(path) if path is not None and path.is_file() else None
+
+
+def _yes_no(value: bool | None) -> str:
+    return "" if value is None else "yes" if value else "no"
 
 
 def main() -> int:
@@ -97,28 +109,39 @@ def main() -> int:
             key=lambda r: r.repeat,
         )
         if args.repeats:
-            wanted = {int(x) for x in args.repeats.split(",")}
+            try:
+                wanted = {int(x) for x in args.repeats.split(",")}
+            except ValueError:
+                raise ParameterError(
+                    f"--repeats {args.repeats!r}: expected comma-separated integers"
+                ) from None
             records = [r for r in records if r.repeat in wanted]
         if not records:
             raise ParameterError(f"{args.results}: no runs of planner {args.planner!r} to re-plan")
         make_planner(records[0].planner_name, {**records[0].parameters, **changes})
-        if not (args.objects / "objects.json").is_file():
-            raise ParameterError(f"{args.objects}: not an objects set (no objects.json)")
+        load_object_set(args.objects)  # a bad folder fails here, not in every worker
     except (StackplanError, ValueError) as exc:
         parser.exit(2, f"replan: error: {exc}\n")
     began = time.perf_counter()
-    jobs = [(str(args.objects), r, changes, args.trials) for r in records]
+    plans = {r.run_key: args.results.parent / r.plan_file for r in records if r.plan_file}
+    jobs = [
+        (str(args.objects), r, changes, args.trials, _existing(plans.get(r.run_key)))
+        for r in records
+    ]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(pool.map(replan, jobs))
     print(f"{args.planner} {changes or '(as recorded)'}, {time.perf_counter() - began:.0f} s")
-    print("| repeat | recorded count | recorded rate | count | rate | searched | planning s |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| repeat | recorded count | recorded rate | count | rate | searched | same steps "
+        "as recorded | planning s |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for run in runs:
         searched = (run["confirmation"] or {}).get("searched", "")
         print(
             f"| {run['repeat']} | {run['recorded']['count']} | {run['recorded']['standing_rate']} "
             f"| {run['count']} | {run['standing_rate']} | {searched} "
-            f"| {run['planning_seconds']:.1f} |"
+            f"| {_yes_no(run['same_steps'])} | {run['planning_seconds']:.1f} |"
         )
     counts = [run["count"] for run in runs]
     robust = sum((run["standing_rate"] or 0.0) >= 0.9 for run in runs)

@@ -80,7 +80,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _parse_param(text: str) -> tuple[str, Any]:
+def parse_param(text: str) -> tuple[str, Any]:
+    """``--param KEY=VALUE`` as (key, value): the value as JSON where it parses, else the
+    string; dashes in the key become underscores."""
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise ParameterError(f"--param {text!r}: expected KEY=VALUE")
@@ -103,7 +105,7 @@ def planner_parameters(args: argparse.Namespace) -> dict[str, Any]:
     if args.samples is not None:
         parameters["n_samples"] = args.samples
     for text in args.param:
-        key, value = _parse_param(text)
+        key, value = parse_param(text)
         parameters[key] = value
     return parameters
 
