@@ -289,6 +289,212 @@ def _classify(
     return None
 
 
+class TowerBuild:
+    """A build in progress: objects placed one at a time into a world of their own, each left to
+    settle, as :func:`verify_plan` builds a plan, with every motion measured against its target.
+
+    :func:`_build` is one of these run through a whole plan. A planner that checks many towers
+    on the same lower tower keeps one alive: :meth:`mark` saves the state of the build (the
+    world's and the measurements'), and :meth:`rewind` goes back to it, removing the objects
+    placed since. pybullet's ``restoreState`` does not restore every cache of the engine, so a
+    build continued from a rewound state ends within about a millimetre of a build from the
+    ground up, not bit for bit.
+
+    ``nominal`` marks a build without placement errors (its releases too deep in the tower
+    fail as ``"inside"``). A positive ``rest_speed_mm_s`` ends each settling time and the hold
+    early, once every object has been slower than that for :data:`REST_WINDOW_S` (a planner's
+    screen; the judge always runs the full times).
+    """
+
+    def __init__(
+        self,
+        params: VerifyParams,
+        simulation: SimParams,
+        *,
+        nominal: bool = True,
+        rest_speed_mm_s: float = 0.0,
+    ) -> None:
+        self.params, self.simulation = params, simulation
+        self.nominal, self.rest_speed_mm_s = nominal, rest_speed_mm_s
+        self.settle_steps = max(1, round(params.settle_s / simulation.time_step_s))
+        self.hold_steps = max(1, round(params.hold_s / simulation.time_step_s))
+        self.world = World(simulation)
+        self.placements: list[Placement] = []
+        self.targets: list[Pose] = []
+        self.shifts: list[float] = []
+        self.bodies: list[Body] = []
+        # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
+        self.worst: list[np.ndarray] = []
+        self.grounded: list[bool] = []  # an object above the first touched the ground
+        self.finished = False
+
+    def __enter__(self) -> TowerBuild:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __len__(self) -> int:
+        return len(self.bodies)
+
+    def checkpoint(self) -> bool:
+        """Update the worst motions; True when some object has failed."""
+        world, params = self.world, self.params
+        failed = False
+        for i, body in enumerate(self.bodies):
+            pose = world.pose(body)
+            delta = (pose.position - self.targets[i].position) * 1000.0
+            turn = _rotation_deg(pose.rotation, self.targets[i].rotation)
+            self.worst[i] = np.maximum(
+                self.worst[i],
+                [
+                    -delta[2],
+                    delta[2],
+                    np.hypot(delta[0], delta[1]),
+                    turn,
+                    np.linalg.norm(delta),
+                ],
+            )
+            failed |= _classify(*self.worst[i][:4], 0.0, params) is not None
+            if i > 0 and not self.grounded[i] and world.count_contacts(body, world.ground_uid):
+                self.grounded[i] = True
+            failed |= self.grounded[i]
+        return failed
+
+    def settle(self, steps: int) -> None:
+        """``steps`` steps, or fewer once everything has rested for the rest window."""
+        world = self.world
+        if self.rest_speed_mm_s <= 0:
+            world.step(steps)
+            return
+        chunk = max(1, round(REST_CHUNK_S / self.simulation.time_step_s))
+        needed = max(1, round(REST_WINDOW_S / REST_CHUNK_S))
+        calm = 0
+        done = 0
+        while done < steps:
+            count = min(chunk, steps - done)
+            world.step(count)
+            done += count
+            fastest = max(_speed_mm_s(world, b) for b in self.bodies)
+            calm = calm + 1 if fastest < self.rest_speed_mm_s else 0
+            if calm >= needed:
+                return
+
+    def place(
+        self,
+        placement: Placement,
+        obj: ObjectDef,
+        error: tuple[np.ndarray, Rotation] | None = None,
+    ) -> bool:
+        """Release ``obj`` at its target (``placement``'s pose moved by ``error``), let the
+        tower settle, and say whether every object still stands."""
+        target = placement.pose
+        if error is not None:
+            offset, turn = error
+            target = Pose.from_rotation(target.position + offset, turn * target.rotation)
+        world = self.world
+        body = world.add(obj, definition=self.params.definition, pose=target)
+        tolerance_m = self.params.penetration_mm / 1000.0
+        shift = float(np.linalg.norm(push_clear(world, body, tolerance_m=tolerance_m)))
+        self.placements.append(placement)
+        self.bodies.append(body)
+        self.targets.append(target)
+        self.shifts.append(shift)
+        self.worst.append(np.zeros(5))
+        self.grounded.append(False)
+        self.finished = False
+        self.settle(self.settle_steps)
+        return not self.checkpoint()
+
+    def hold(self) -> bool:
+        """The hold after the last object; whether every object still stands."""
+        self.settle(self.hold_steps)
+        failed = self.checkpoint()
+        self.finished = True
+        return not failed
+
+    def mark(self) -> BuildMark:
+        """The state of the build now, to :meth:`rewind` to (:meth:`forget` it when done)."""
+        return BuildMark(
+            state=self.world.save_state(),
+            count=len(self.bodies),
+            worst=tuple(w.copy() for w in self.worst),
+            grounded=tuple(self.grounded),
+            finished=self.finished,
+        )
+
+    def rewind(self, mark: BuildMark) -> None:
+        """Back to ``mark``: the objects placed since are removed, the rest as they were."""
+        count = mark.count
+        for body in self.bodies[count:]:
+            self.world.remove(body)
+        for items in (self.placements, self.bodies, self.targets, self.shifts):
+            del items[count:]
+        self.world.restore_state(mark.state)
+        self.worst = [w.copy() for w in mark.worst]
+        self.grounded = list(mark.grounded)
+        self.finished = mark.finished
+
+    def forget(self, mark: BuildMark) -> None:
+        self.world.remove_state(mark.state)
+
+    def stands(self) -> bool:
+        """Every object placed so far stands (after the hold, if it has been held)."""
+        return self.result().stands(len(self.bodies))
+
+    def result(self) -> _Build:
+        """What the build measured: each object's motion, the height, the final poses."""
+        world, params = self.world, self.params
+        motions = []
+        poses = tuple(world.pose(body) for body in self.bodies)
+        for i, (body, pose) in enumerate(zip(self.bodies, poses, strict=True)):
+            speed = _speed_mm_s(world, body)
+            drop, rise, slide, turn, distance = (float(v) for v in self.worst[i])
+            planned = self.placements[i].pose
+            shift_mm = self.shifts[i] * 1000.0
+            motions.append(
+                ObjectMotion(
+                    index=i,
+                    object_id=body.obj.id,
+                    displacement_mm=distance,
+                    drop_mm=drop,
+                    rise_mm=rise,
+                    slide_mm=slide,
+                    rotation_deg=turn,
+                    final_speed_mm_s=float(speed),
+                    release_shift_mm=shift_mm,
+                    offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position))
+                    * 1000.0,
+                    rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
+                    # a build stopped early is mid-motion: only its final state says "moving"
+                    failure=(
+                        "inside"
+                        if self.nominal and shift_mm > params.displacement_mm
+                        else _classify(
+                            drop, rise, slide, turn, speed if self.finished else 0.0, params
+                        )
+                        or ("off tower" if self.grounded[i] else None)
+                    ),
+                )
+            )
+        height = max((float(world.aabb(b)[1, 2]) for b in self.bodies), default=0.0)
+        return _Build(motions=tuple(motions), height_m=height, poses=poses)
+
+
+@dataclass(frozen=True)
+class BuildMark:
+    """A saved state of a :class:`TowerBuild` (see :meth:`TowerBuild.mark`)."""
+
+    state: int
+    count: int
+    worst: tuple[np.ndarray, ...]
+    grounded: tuple[bool, ...]
+    finished: bool
+
+
 def _build(
     placements: Sequence[Placement],
     objects: Sequence[ObjectDef],
@@ -303,113 +509,19 @@ def _build(
 
     ``errors`` gives each placement's (horizontal offset (3,) m, rotation error) or ``None``
     for the nominal build. With ``stop_on_failure`` the build ends at the first checkpoint
-    where an object has failed (enough for a standing rate). A positive ``rest_speed_mm_s``
-    ends each settling time and the hold early, once every object has been slower than that
-    for :data:`REST_WINDOW_S` (a planner's screen; the judge always runs the full times).
+    where an object has failed (enough for a standing rate). ``rest_speed_mm_s``: see
+    :class:`TowerBuild`.
     """
-    settle_steps = max(1, round(params.settle_s / simulation.time_step_s))
-    hold_steps = max(1, round(params.hold_s / simulation.time_step_s))
-    tolerance_m = params.penetration_mm / 1000.0
-    n = len(objects)
-    targets: list[Pose] = []
-    shifts: list[float] = []
-    bodies: list[Body] = []
-    worst = np.zeros((n, 5))  # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
-    grounded = np.zeros(n, dtype=bool)  # an object above the first touched the ground
-
-    with World(simulation) as world:
-
-        def checkpoint() -> bool:
-            """Update the worst motions; True when some object has failed."""
-            failed = False
-            for i, body in enumerate(bodies):
-                pose = world.pose(body)
-                delta = (pose.position - targets[i].position) * 1000.0
-                turn = _rotation_deg(pose.rotation, targets[i].rotation)
-                worst[i] = np.maximum(
-                    worst[i],
-                    [
-                        -delta[2],
-                        delta[2],
-                        np.hypot(delta[0], delta[1]),
-                        turn,
-                        np.linalg.norm(delta),
-                    ],
-                )
-                failed |= _classify(*worst[i, :4], 0.0, params) is not None
-                if i > 0 and not grounded[i] and world.count_contacts(body, world.ground_uid):
-                    grounded[i] = True
-                failed |= grounded[i]
-            return failed
-
-        def settle(steps: int) -> None:
-            """``steps`` steps, or fewer once everything has rested for the rest window."""
-            if rest_speed_mm_s <= 0:
-                world.step(steps)
-                return
-            chunk = max(1, round(REST_CHUNK_S / simulation.time_step_s))
-            needed = max(1, round(REST_WINDOW_S / REST_CHUNK_S))
-            calm = 0
-            done = 0
-            while done < steps:
-                count = min(chunk, steps - done)
-                world.step(count)
-                done += count
-                fastest = max(_speed_mm_s(world, b) for b in bodies)
-                calm = calm + 1 if fastest < rest_speed_mm_s else 0
-                if calm >= needed:
-                    return
-
+    with TowerBuild(
+        params, simulation, nominal=errors is None, rest_speed_mm_s=rest_speed_mm_s
+    ) as build:
         for index, (placement, obj) in enumerate(zip(placements, objects, strict=True)):
-            target = placement.pose
-            if errors is not None:
-                offset, turn = errors[index]
-                target = Pose.from_rotation(target.position + offset, turn * target.rotation)
-            body = world.add(obj, definition=params.definition, pose=target)
-            shift = float(np.linalg.norm(push_clear(world, body, tolerance_m=tolerance_m)))
-            bodies.append(body)
-            targets.append(target)
-            shifts.append(shift)
-            settle(settle_steps)
-            if checkpoint() and stop_on_failure:
-                finished = False
+            error = None if errors is None else errors[index]
+            if not build.place(placement, obj, error) and stop_on_failure:
                 break
         else:
-            settle(hold_steps)
-            checkpoint()
-            finished = True
-
-        motions = []
-        poses = tuple(world.pose(body) for body in bodies)
-        for i, (body, pose) in enumerate(zip(bodies, poses, strict=True)):
-            speed = _speed_mm_s(world, body)
-            drop, rise, slide, turn, distance = (float(v) for v in worst[i])
-            planned = placements[i].pose
-            motions.append(
-                ObjectMotion(
-                    index=i,
-                    object_id=body.obj.id,
-                    displacement_mm=distance,
-                    drop_mm=drop,
-                    rise_mm=rise,
-                    slide_mm=slide,
-                    rotation_deg=turn,
-                    final_speed_mm_s=float(speed),
-                    release_shift_mm=shifts[i] * 1000.0,
-                    offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position))
-                    * 1000.0,
-                    rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
-                    # a build stopped early is mid-motion: only its final state says "moving"
-                    failure=(
-                        "inside"
-                        if errors is None and shifts[i] * 1000.0 > params.displacement_mm
-                        else _classify(drop, rise, slide, turn, speed if finished else 0.0, params)
-                        or ("off tower" if grounded[i] else None)
-                    ),
-                )
-            )
-        height = max((float(world.aabb(b)[1, 2]) for b in bodies), default=0.0)
-    return _Build(motions=tuple(motions), height_m=height, poses=poses)
+            build.hold()
+        return build.result()
 
 
 def build_stands(
