@@ -16,9 +16,10 @@ by ``stackplan verify``, without and with placement noise. Three sweeps:
 * ``flat10`` (with ``--flat-sets N``): N subsets of 10 of a set of slabs only (``stackplan
   rocks --count 20 --seed 3 --kinds slab --ground``, or ``--flat-objects DIR``), greedy-30,
   ``verified`` with one and four backtracks (both take the flat-stones settings there by
-  themselves), with the rocks' settings forced (``verified-rocks``) and without the leveling
-  yaws and the confirmation at each check (``verified-unlevelled``): how far the planners go
-  where the stones offer flat tops.
+  themselves), with the rocks' settings forced (``verified-rocks``), with every build of a
+  check from the ground up (``verified-ground-up``) and, besides, without the leveling yaws
+  and the confirmation at each check (``verified-unlevelled``): how far the planners go where
+  the stones offer flat tops.
 
 It prints one table (median and mean tower count, verify standing rate without noise and the
 mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
@@ -27,7 +28,13 @@ reports and plots under ``--out`` (default ``docs/planners``). Results files are
 
     python benchmarks/planners_bench.py [--objects DIR] [--work DIR] [--sets10 10] [--sets25 3]
         [--ablation verified|stable] [--ablation-sets 5] [--flat-sets 0] [--flat-objects DIR]
-        [--trials 10] [--workers 2] [--out docs/planners]
+        [--trials 10] [--workers 2] [--out docs/planners] [--carry-over LABELS]
+
+After a change to a planner's parameters, every recorded run of that planner has a new
+fingerprint and resuming refuses it; ``--carry-over LABELS`` re-runs the runs of the planners
+labelled (comma-separated; ``SWEEP:LABEL`` names one sweep's) and keeps the others, given the
+present fingerprints (see :func:`carry_over`: for a change that leaves the other planners'
+plans as they were).
 
 Without ``--objects`` a 40-rock scene is generated (``stackplan rocks``, seed 5) and
 preprocessed into ``WORK/rocks40`` once.
@@ -36,6 +43,7 @@ preprocessed into ``WORK/rocks40`` once.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import platform
 import statistics
@@ -66,21 +74,28 @@ MAIN = (
     PlannerEntry("verified", "verified-b4", {"backtracks": 4}),
     PlannerEntry("stable", "stable", {}),
     # the flat-stones settings (re-targeting, large stones low, drops over the centre,
-    # leveling yaws, each tower confirmed when checked), forced on rocks
+    # leveling yaws, each tower confirmed when checked, kept builds), forced on rocks
     PlannerEntry("verified", "verified-flat", {"stones": "flat"}),
 )
 
 
 #: Flat stones: the planners that matter on a set of slabs only. There the default takes the
-#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings, and
-#: ``verified-unlevelled`` the flat-stones settings without leveling yaws and without the
-#: confirmation at each check (the flat-stones settings before those two).
+#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings,
+#: ``verified-ground-up`` the flat-stones settings with every build of a check from the ground
+#: up (the flat-stones settings before kept builds), and ``verified-unlevelled`` those without
+#: leveling yaws and without the confirmation at each check (the flat-stones settings before
+#: those two).
 FLAT = (
     MAIN[0],
     MAIN[1],
     MAIN[3],
     PlannerEntry("verified", "verified-rocks", {"stones": "rocks"}),
-    PlannerEntry("verified", "verified-unlevelled", {"level": "off", "confirm_each": False}),
+    PlannerEntry("verified", "verified-ground-up", {"chain_builds": False}),
+    PlannerEntry(
+        "verified",
+        "verified-unlevelled",
+        {"level": "off", "confirm_each": False, "chain_builds": False},
+    ),
 )
 FLAT_SEED = 3
 FLAT_COUNT = 20
@@ -155,6 +170,11 @@ def sweep(
         verify={"noise_mm": 2.0, "noise_deg": 2.0, "trials": args.trials},
     )
     results = args.work / f"{name}.jsonl"
+    if args.carry_over is not None and results.is_file():
+        labels = [item.strip() for item in args.carry_over.split(",") if item.strip()]
+        rerun = {item.split(":")[-1] for item in labels if item.startswith(f"{name}:")}
+        rerun |= {item for item in labels if ":" not in item}
+        carry_over(config, results, rerun)
     began = time.perf_counter()
     summary = run_sweep(
         config,
@@ -234,12 +254,51 @@ def main() -> int:
     )
     parser.add_argument("--trials", type=int, default=10, help="noisy verification builds")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--carry-over",
+        metavar="LABELS",
+        default=None,
+        help="comma-separated planner labels to re-run (LABEL in every sweep, SWEEP:LABEL in "
+        "one); every other recorded run with its task's parameters, seed and objects is kept, "
+        "given the present fingerprint",
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", stream=sys.stderr)
     try:
         return bench(args)
     except StackplanError as exc:
         parser.exit(2, f"planners_bench: error: {exc}\n")
+
+
+def carry_over(config: SweepConfig, results: Path, rerun: set[str]) -> None:
+    """Keep the recorded runs of ``results`` that a code change leaves as they were.
+
+    A run's fingerprint covers every planner default, so a new planner parameter changes the
+    fingerprint of every run of that planner, and resuming the sweep refuses them. For a
+    change that only the planners labelled ``rerun`` feel (the user's claim; re-plan a few of
+    the others with ``replan.py`` and read its ``same steps as recorded`` column to check
+    it), the runs of every other planner whose recorded parameters, seed and objects are
+    still their task's are given the present fingerprint, and the rest are dropped, so the
+    sweep runs them again. The results file is rewritten atomically.
+    """
+    from stackplan.experiments.runner import plan_runs, resolve_objects
+
+    tasks = {task.run_key: task for task in plan_runs(config, resolve_objects(config))}
+    kept, dropped = [], 0
+    for record in read_results(results):
+        task = tasks.get(record.run_key)
+        if (
+            task is None
+            or record.planner in rerun
+            or dict(record.parameters) != task.parameters
+            or record.seed != task.seed
+            or tuple(record.objects) != tuple(task.object_ids)
+        ):
+            dropped += 1
+            continue
+        kept.append(dataclasses.replace(record, fingerprint=task.fingerprint))
+    atomic_write_text(results, "".join(record.to_line() for record in kept))
+    log.info("%s: %d runs carried over, %d to run again", results, len(kept), dropped)
 
 
 def bench(args: argparse.Namespace) -> int:

@@ -14,7 +14,9 @@ from stackplan.planning.registry import make_planner
 from stackplan.planning.verified import FLAT_STONE, choose_stones, object_poses
 from stackplan.verify import VerifyParams, build_stands, placement_errors, verify_plan
 
-#: Short settling windows (the paper's logic), few samples: whole searches in seconds.
+#: Short settling windows (the paper's logic), few samples: whole searches in seconds. Every
+#: build of a check from the ground up, as the tests that count or patch those builds need
+#: (the kept builds that flat stones get are tested in test_chains.py).
 QUICK = {
     "lambda_steps": 120,
     "valid_max_steps": 480,
@@ -22,6 +24,7 @@ QUICK = {
     "n_samples": 3,
     "resting_poses": 2,
     "resting_yaws": 1,
+    "chain_builds": False,
 }
 
 
@@ -302,10 +305,10 @@ def test_the_kind_of_stone_sets_only_the_parameters_left_unset():
     check = make_planner("verified", {"size_weight": 1.0}).check
     flat = check.for_stones("flat")
     assert (flat.size_weight, flat.offset_radius, flat.retarget) == (1.0, 0.0, True)
-    assert (flat.level, flat.confirm_each) == ("yaw", True)
+    assert (flat.level, flat.confirm_each, flat.chain_builds) == ("yaw", True, True)
     rocks = check.for_stones("rocks")
     assert (rocks.size_weight, rocks.offset_radius, rocks.retarget) == (1.0, 0.5, False)
-    assert (rocks.level, rocks.confirm_each) == ("off", False)
+    assert (rocks.level, rocks.confirm_each, rocks.chain_builds) == ("off", False, False)
     assert make_planner("verified", {"level": "off"}).check.for_stones("flat").level == "off"
     with pytest.raises(ParameterError, match="stones must be 'auto', 'rocks' or 'flat'"):
         make_planner("verified", {"stones": "slabs"})

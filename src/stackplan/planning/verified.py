@@ -37,7 +37,7 @@ changes what counts as valid and what happens when the best candidate is not:
    passes its noisy builds is confirmed instead, before it is placed, and the final tower
    needs nothing more.
 
-**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets three parameters by the shape
+**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets six parameters by the shape
 of the objects, unless they are given: when at least two thirds of the objects are flat (one
 of their three most probable resting poses has a base and a top that each hold a circle of a
 third of the cube root of their volume, :func:`~stackplan.planning.resting.flatness`), the
@@ -59,6 +59,9 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
   add up.
 - ``confirm_each`` (flat stones): a tower is confirmed when it is checked, not once at the
   end, so the search goes on where the confirmation would only have cut the tower down.
+- ``chain_builds`` (flat stones): a check's builds, but verify's nominal one, place the new
+  object on kept builds of the tower placed so far
+  (:class:`~stackplan.planning.chains.TowerChains`), not the whole tower from the ground up.
 
 Each kind's settings lose on the other kind (``docs/planners.md``, "Flat stones").
 
@@ -96,6 +99,7 @@ from stackplan.planning.base import (
     ProgressEvent,
     Status,
 )
+from stackplan.planning.chains import TowerChains
 from stackplan.planning.paper import PaperParams, Trial, sample_orientation, trial_placement
 from stackplan.planning.parallel import ObjectEvaluator, ObjectTask, make_evaluator
 from stackplan.planning.registry import register_planner
@@ -125,10 +129,11 @@ class CheckParams:
         Yaws per resting pose (evenly spaced from a random phase).
     stones : str
         ``"rocks"``, ``"flat"`` or ``"auto"`` (the default): which of :data:`STONE_SETTINGS`
-        the parameters left at ``None`` (``size_weight``, ``offset_radius``, ``retarget``)
-        take. ``"auto"`` picks ``"flat"`` when at least :data:`FLAT_SHARE` of the objects to
-        plan are flat (:func:`~stackplan.planning.resting.flatness` at least
-        :data:`FLAT_STONE`), else ``"rocks"``; the plan file records the choice.
+        the parameters left at ``None`` (``size_weight``, ``offset_radius``, ``retarget``,
+        ``level``, ``confirm_each``, ``chain_builds``) take. ``"auto"`` picks ``"flat"``
+        when at least :data:`FLAT_SHARE` of the objects to plan are flat
+        (:func:`~stackplan.planning.resting.flatness` at least :data:`FLAT_STONE`), else
+        ``"rocks"``; the plan file records the choice.
     size_weight : float or None
         Weight of the large-stones-low term added to the paper's cost when ranking (``None``:
         by ``stones``).
@@ -197,6 +202,13 @@ class CheckParams:
         most nearly level top (:func:`leveling_yaw`; the others evenly spaced from it), where
         both the top below and the pose have a top patch; ``"off"``: a random phase.
         ``None``: by ``stones``.
+    chain_builds : bool or None
+        Every build of a check but verify's nominal one (with full times, still from the
+        ground up) continues a kept build of the tower placed so far, so it places the new
+        object only, not the whole tower (:class:`~stackplan.planning.chains.TowerChains`):
+        the noisy builds stand on the same noisy instances of the lower tower for every
+        candidate and every layer above (a chain whose build fell is built again with new
+        errors), and re-targeting moves the new top's target only. ``None``: by ``stones``.
     """
 
     stones: str = field(
@@ -256,6 +268,10 @@ class CheckParams:
         default=None,
         metadata={"help": "'off' or 'yaw': resting poses turned to level the top (unset: stones)"},
     )
+    chain_builds: bool | None = field(
+        default=None,
+        metadata={"help": "checks place the new object on kept builds (unset: stones)"},
+    )
 
     def __post_init__(self) -> None:
         paramcheck.integers(
@@ -274,7 +290,7 @@ class CheckParams:
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
         paramcheck.flags(self, ("confirm_base", "prune"))
-        paramcheck.flags(self, ("retarget", "confirm_each"), optional=True)
+        paramcheck.flags(self, ("retarget", "confirm_each", "chain_builds"), optional=True)
         paramcheck.typed(self)
 
     def for_stones(self, kind: str) -> CheckParams:
@@ -287,8 +303,9 @@ class CheckParams:
 #: What ``stones`` sets, for the parameters left unset. Rocks: the paper's ranking and drops
 #: spread over the top, where a broken rock's flat spot seldom sits over its centre. Flat
 #: stones: the targets where the built tower rests, large stones low, every drop over the
-#: centre of the top, each slab turned to level the top, and each tower confirmed before it
-#: is placed. The measurements are in ``docs/planners.md``, "Flat stones".
+#: centre of the top, each slab turned to level the top, each tower confirmed before it is
+#: placed, and checks that build on kept builds of the tower. The measurements are in
+#: ``docs/planners.md``, "Flat stones".
 STONE_SETTINGS: dict[str, dict[str, Any]] = {
     "rocks": {
         "size_weight": 0.0,
@@ -296,6 +313,7 @@ STONE_SETTINGS: dict[str, dict[str, Any]] = {
         "retarget": False,
         "level": "off",
         "confirm_each": False,
+        "chain_builds": False,
     },
     "flat": {
         "size_weight": 3.0,
@@ -303,6 +321,7 @@ STONE_SETTINGS: dict[str, dict[str, Any]] = {
         "retarget": True,
         "level": "yaw",
         "confirm_each": True,
+        "chain_builds": True,
     },
 }
 #: A candidate's area of support is taken to be at most this times half the surface of the
@@ -481,6 +500,7 @@ class VerifiedSearch:
             check.retarget,
             check.level,
             check.confirm_each,
+            check.chain_builds,
         ):
             raise ParameterError("a search needs check parameters set for a kind of stone")
         self.objects = list(objects)
@@ -497,6 +517,16 @@ class VerifiedSearch:
             noise_deg=check.noise_deg,
             trials=max(1, check.noise_trials),
         )
+        self.chains: TowerChains | None = None
+        if check.chain_builds:
+            self.chains = TowerChains(
+                nominal=self.nominal,
+                noisy=self.noisy,
+                simulation=simulation,
+                rest_speed_mm_s=check.rest_speed_mm_s,
+                slots=max(check.noise_trials, check.confirm_trials if check.confirm_each else 0),
+                rng=rng,
+            )
 
     def task(self, levels: Sequence[Level], obj: ObjectDef) -> ObjectTask:
         """The candidates of ``obj`` on ``levels`` at one layer: random samples dropped at
@@ -533,6 +563,8 @@ class VerifiedSearch:
         placement noise; ``None`` if it does not."""
         from stackplan.verify import settled_poses
 
+        if self.chains is not None:
+            return self.chained_stands(self.chains, placements, objects)
         tower = tuple(placements)
         if self.check.retarget:
             # where the tower rests (a build that moves on at rest) becomes its targets
@@ -576,6 +608,54 @@ class VerifiedSearch:
             more = trials - self.check.noise_trials
             allowed = _allowed_falls(trials, share) - falls
             if allowed < 0 or self.noisy_falls(tower, objects, more, allowed=allowed) is None:
+                return None
+        return tower
+
+    def chained_stands(
+        self,
+        chains: TowerChains,
+        placements: Sequence[Placement],
+        objects: Sequence[ObjectDef],
+    ) -> tuple[Placement, ...] | None:
+        """:meth:`stands` with ``chain_builds``: the same builds, each continuing the kept
+        build of the tower placed so far (only the new top re-targeted)."""
+        check = self.check
+        chains.begin()
+        tower = tuple(placements)
+        planned = tower
+        if check.retarget:
+            settled = chains.settled(tower, objects)
+            if settled is None:
+                return None
+            tower = (*tower[:-1], *retargeted(tower[-1:], settled[-1:]))
+        elif not self.full_build_stands(tower, objects):
+            return None
+        allowed = _allowed_falls(check.noise_trials, check.min_standing)
+        falls = chains.noisy_falls(tower, objects, trials=check.noise_trials, allowed=allowed)
+        if falls is None:
+            return None
+        if check.retarget and not self.full_build_stands(tower, objects):
+            tower = planned
+            if check.rest_speed_mm_s and not self.full_build_stands(tower, objects):
+                return None
+            falls = chains.noisy_falls(tower, objects, trials=check.noise_trials, allowed=allowed)
+            if falls is None:
+                return None
+        if len(tower) == 1 and check.confirm_base:
+            if not self.stands_noisy(tower, objects, check.confirm_trials, check.confirm_standing):
+                return None
+        elif len(tower) > 1 and check.confirm_each and check.confirm_trials:
+            trials, share = check.confirm_trials, check.confirm_standing
+            more = trials - check.noise_trials
+            allowed = _allowed_falls(trials, share) - falls
+            if allowed < 0:
+                return None
+            if more > 0 and (
+                chains.noisy_falls(
+                    tower, objects, trials=more, allowed=allowed, first=check.noise_trials
+                )
+                is None
+            ):
                 return None
         return tower
 
@@ -778,6 +858,19 @@ class VerifiedSearch:
         """Depth-first: place the best standing candidate of each layer; when a layer has
         none, undo the layer below and take its next standing candidate instead, at most
         ``backtracks`` times. The answer is the tallest tower found (the first of equals)."""
+        chains = self.chains
+        try:
+            result = self.search()
+        finally:
+            if chains is not None:
+                chains.close()
+        if chains is None:
+            return result
+        record = {"objects_placed": chains.placed, "fallbacks": chains.fallbacks}
+        return dataclasses.replace(result, extra={**result.extra, "chain_builds": record})
+
+    def search(self) -> PlanResult:
+        """:meth:`run`'s search."""
         start = time.perf_counter()
         placements: list[Placement] = []
         placed: list[ObjectDef] = []
@@ -833,6 +926,8 @@ class VerifiedSearch:
             if found is not None:
                 chosen, tower = found
                 obj = frame.remaining[chosen.index]
+                if self.chains is not None:
+                    self.chains.commit(tower, [*placed, obj])
                 saved.append(placements)
                 placements = list(tower)
                 placed.append(obj)
@@ -848,6 +943,8 @@ class VerifiedSearch:
             backtracks -= 1
             frames[-1].dead_ends.add(placed[-1].id)
             placements = saved.pop()
+            if self.chains is not None:
+                self.chains.pop()
             placed.pop()
             levels.pop()
         if status is not Status.NO_VALID_CANDIDATE:
