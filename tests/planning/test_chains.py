@@ -160,14 +160,9 @@ def test_the_planner_with_kept_builds_places_fewer_objects_for_the_same_boxes(
 
     sizes = {"b2": 0.12, "b0": 0.2, "b3": 0.08, "b1": 0.16}
     boxes = make_set({k: trimesh.creation.box([v, 0.9 * v, 0.04]) for k, v in sizes.items()})
-    quick = {
-        "lambda_steps": 120,
-        "valid_max_steps": 480,
-        "cost_steps": 120,
-        "n_samples": 3,
-        "resting_poses": 2,
-        "resting_yaws": 1,
-    }
+    # test_verified_planner.py's short searches
+    quick = dict(lambda_steps=120, valid_max_steps=480, cost_steps=120, n_samples=3)
+    quick.update(resting_poses=2, resting_yaws=1)
     placed = []
     real_place = TowerBuild.place
 
