@@ -60,7 +60,7 @@ REBUILD_TRIES = 3
 class _Chain:
     """One kind of build of the tower placed so far: ``build`` holds it, ``marks[c]`` is its
     state with ``c`` objects placed and settled, ``pending`` the state after the top of the
-    last tower checked on it settled (when that tower stood), ``spare`` False when its lower
+    last tower checked on it settled (when that tower stood), ``buildable`` False when its lower
     tower could not be built (the checks build from the ground up until the tower changes)."""
 
     params: VerifyParams
