@@ -560,104 +560,88 @@ class VerifiedSearch:
     ) -> tuple[Placement, ...] | None:
         """The tower ``placements`` as it is to be placed (re-targeted, with ``retarget``), if
         it stands when built as verify builds it, nominally and (with ``noise_trials``) under
-        placement noise; ``None`` if it does not."""
-        from stackplan.verify import settled_poses
-
+        placement noise; ``None`` if it does not. With ``chain_builds`` the builds but
+        verify's nominal one continue the kept builds of the tower placed so far, and only
+        the new top is re-targeted."""
+        check = self.check
         if self.chains is not None:
-            return self.chained_stands(self.chains, placements, objects)
+            self.chains.begin()
         tower = tuple(placements)
-        if self.check.retarget:
+        if check.retarget:
             # where the tower rests (a build that moves on at rest) becomes its targets
-            settled = settled_poses(
-                tower,
-                objects,
-                self.nominal,
-                self.simulation,
-                rest_speed_mm_s=self.check.rest_speed_mm_s,
-            )
+            settled = self.rest_poses(tower, objects)
             if settled is None:
                 return None
-            planned, tower = tower, retargeted(tower, settled)
+            moved = 1 if self.chains is not None else len(tower)
+            planned = tower
+            tower = (*tower[:-moved], *retargeted(tower[-moved:], settled[-moved:]))
         elif not self.full_build_stands(tower, objects):
             return None
-        falls = self.noisy_falls(tower, objects, self.check.noise_trials, self.check.min_standing)
+        allowed = _allowed_falls(check.noise_trials, check.min_standing)
+        falls = self.check_falls(tower, objects, check.noise_trials, allowed)
         if falls is None:
             return None
-        if self.check.retarget and not self.full_build_stands(tower, objects):
+        if check.retarget and not self.full_build_stands(tower, objects):
             # a tower that passed the builds that move on at rest, built with verify's full
             # times: once per candidate that would be placed, not once per check. Its planned
             # poses next (without a rest exit, the build that found where it rests was that
             # build already)
             tower = planned
-            if self.check.rest_speed_mm_s and not self.full_build_stands(tower, objects):
-                return None
-            falls = self.noisy_falls(
-                tower, objects, self.check.noise_trials, self.check.min_standing
-            )
-            if falls is None:
-                return None
-        if len(tower) == 1 and self.check.confirm_base:
-            # the confirmation never drops the base, so it is confirmed here
-            if not self.stands_noisy(
-                tower, objects, self.check.confirm_trials, self.check.confirm_standing
-            ):
-                return None
-        elif len(tower) > 1 and self.check.confirm_each and self.check.confirm_trials:
-            # the confirmation now, the builds just made counting towards its trials
-            trials, share = self.check.confirm_trials, self.check.confirm_standing
-            more = trials - self.check.noise_trials
-            allowed = _allowed_falls(trials, share) - falls
-            if allowed < 0 or self.noisy_falls(tower, objects, more, allowed=allowed) is None:
-                return None
-        return tower
-
-    def chained_stands(
-        self,
-        chains: TowerChains,
-        placements: Sequence[Placement],
-        objects: Sequence[ObjectDef],
-    ) -> tuple[Placement, ...] | None:
-        """:meth:`stands` with ``chain_builds``: the same builds, each continuing the kept
-        build of the tower placed so far (only the new top re-targeted)."""
-        check = self.check
-        chains.begin()
-        tower = tuple(placements)
-        planned = tower
-        if check.retarget:
-            settled = chains.settled(tower, objects)
-            if settled is None:
-                return None
-            tower = (*tower[:-1], *retargeted(tower[-1:], settled[-1:]))
-        elif not self.full_build_stands(tower, objects):
-            return None
-        allowed = _allowed_falls(check.noise_trials, check.min_standing)
-        falls = chains.noisy_falls(tower, objects, trials=check.noise_trials, allowed=allowed)
-        if falls is None:
-            return None
-        if check.retarget and not self.full_build_stands(tower, objects):
-            tower = planned
             if check.rest_speed_mm_s and not self.full_build_stands(tower, objects):
                 return None
-            falls = chains.noisy_falls(tower, objects, trials=check.noise_trials, allowed=allowed)
+            falls = self.check_falls(tower, objects, check.noise_trials, allowed)
             if falls is None:
                 return None
         if len(tower) == 1 and check.confirm_base:
+            # the confirmation never drops the base, so it is confirmed here
             if not self.stands_noisy(tower, objects, check.confirm_trials, check.confirm_standing):
                 return None
         elif len(tower) > 1 and check.confirm_each and check.confirm_trials:
+            # the confirmation now, the builds just made counting towards its trials
             trials, share = check.confirm_trials, check.confirm_standing
             more = trials - check.noise_trials
             allowed = _allowed_falls(trials, share) - falls
             if allowed < 0:
                 return None
-            if more > 0 and (
-                chains.noisy_falls(
-                    tower, objects, trials=more, allowed=allowed, first=check.noise_trials
-                )
-                is None
-            ):
+            if self.check_falls(tower, objects, more, allowed, first=check.noise_trials) is None:
                 return None
         return tower
+
+    def rest_poses(
+        self, tower: Sequence[Placement], objects: Sequence[ObjectDef]
+    ) -> tuple[Pose, ...] | None:
+        """Where every object of ``tower`` rests in a nominal build that moves on at rest
+        (continued on the kept nominal build, with ``chain_builds``), or ``None`` when it
+        does not stand."""
+        from stackplan.verify import settled_poses
+
+        if self.chains is not None:
+            return self.chains.settled(tower, objects)
+        return settled_poses(
+            tower,
+            objects,
+            self.nominal,
+            self.simulation,
+            rest_speed_mm_s=self.check.rest_speed_mm_s,
+        )
+
+    def check_falls(
+        self,
+        tower: Sequence[Placement],
+        objects: Sequence[ObjectDef],
+        trials: int,
+        allowed: int,
+        *,
+        first: int = 0,
+    ) -> int | None:
+        """A check's noisy builds of ``tower``: in how many of ``trials`` it falls, or
+        ``None`` as soon as that is more than ``allowed`` (:meth:`noisy_falls`; with
+        ``chain_builds``, on the kept noisy builds ``first`` to ``first + trials``)."""
+        if self.chains is not None:
+            return self.chains.noisy_falls(
+                tower, objects, trials=trials, allowed=allowed, first=first
+            )
+        return self.noisy_falls(tower, objects, trials, allowed=allowed)
 
     def full_build_stands(
         self, placements: Sequence[Placement], objects: Sequence[ObjectDef]
