@@ -38,6 +38,15 @@ def plan_files(paths: list[Path]) -> list[Path]:
     return found
 
 
+def print_layer_table(by_layer: dict[int, list[float]], counted: str, measured: str) -> None:
+    """A Markdown table of ``by_layer``'s values: per layer, how many, the median, the largest."""
+    print(f"\n| layer | {counted} | median {measured} | largest |")
+    print("|---|---|---|---|")
+    for layer in sorted(by_layer):
+        values = by_layer[layer]
+        print(f"| {layer} | {len(values)} | {statistics.median(values):.1f} | {max(values):.1f} |")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("plans", nargs="+", type=Path, help="plan files or folders of them")
@@ -56,11 +65,7 @@ def main() -> int:
             print(f"{path}: " + " ".join(f"{t:.1f}" for t in tilts))
     except StackplanError as exc:
         parser.exit(2, f"top_tilts: error: {exc}\n")
-    print("\n| layer | plans | median top tilt, deg | largest |")
-    print("|---|---|---|---|")
-    for layer in sorted(by_layer):
-        values = by_layer[layer]
-        print(f"| {layer} | {len(values)} | {statistics.median(values):.1f} | {max(values):.1f} |")
+    print_layer_table(by_layer, "plans", "top tilt, deg")
     return 0
 
 

@@ -13,7 +13,6 @@ figures of docs/planners.md on check times and dead layers come from this script
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -22,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from stackplan.errors import StackplanError
 from stackplan.planning.planfile import load_plan
-from top_tilts import plan_files
+from top_tilts import plan_files, print_layer_table
 
 
 def main() -> int:
@@ -57,11 +56,7 @@ def main() -> int:
                 print(f"    no ranked candidate (valid, finite cost) at {line}")
     except StackplanError as exc:
         parser.exit(2, f"trace_times: error: {exc}\n")
-    print("\n| layer | checks | median s per check | largest |")
-    print("|---|---|---|---|")
-    for layer in sorted(per_check):
-        values = per_check[layer]
-        print(f"| {layer} | {len(values)} | {statistics.median(values):.1f} | {max(values):.1f} |")
+    print_layer_table(per_check, "checks", "s per check")
     return 0
 
 
