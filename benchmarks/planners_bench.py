@@ -171,7 +171,7 @@ def sweep(
     )
     results = args.work / f"{name}.jsonl"
     if args.carry_over is not None and results.is_file():
-        labels = [item.strip() for item in args.carry_over.split(",") if item.strip()]
+        labels = carry_over_labels(args)
         rerun = {item.split(":")[-1] for item in labels if item.startswith(f"{name}:")}
         rerun |= {item for item in labels if ":" not in item}
         carry_over(config, results, rerun)
@@ -270,6 +270,29 @@ def main() -> int:
         parser.exit(2, f"planners_bench: error: {exc}\n")
 
 
+SWEEPS = ("planners10", "planners25", "ablation", "flat10")
+
+
+def carry_over_labels(args: argparse.Namespace) -> list[str]:
+    """``--carry-over``'s items (``LABEL`` or ``SWEEP:LABEL``), each checked against the
+    sweeps and planner labels of this benchmark."""
+    labels = [item.strip() for item in args.carry_over.split(",") if item.strip()]
+    known = {entry.label for entry in (*MAIN, *FLAT)}
+    if args.ablation:
+        known |= {entry.label for entry in ablation_rungs(args.ablation)}
+    for item in labels:
+        sweep_name, _, label = item.rpartition(":")
+        if sweep_name and sweep_name not in SWEEPS:
+            raise StackplanError(
+                f"--carry-over: unknown sweep {sweep_name!r} in {item!r} (sweeps: "
+                + ", ".join(SWEEPS)
+                + ")"
+            )
+        if label not in known:
+            raise StackplanError(f"--carry-over: no planner is labelled {label!r} in {item!r}")
+    return labels
+
+
 def carry_over(config: SweepConfig, results: Path, rerun: set[str]) -> None:
     """Keep the recorded runs of ``results`` that a code change leaves as they were.
 
@@ -306,6 +329,8 @@ def bench(args: argparse.Namespace) -> int:
     from stackplan.assets import load_object_set
 
     began = time.perf_counter()
+    if args.carry_over is not None:
+        carry_over_labels(args)  # a bad label fails here, before any sweep
     rocks = args.sets10 or args.sets25 or args.ablation
     objects = objects_set(args) if rocks else None
     flat = flat_set(args) if args.flat_sets else None
