@@ -16,10 +16,11 @@ by ``stackplan verify``, without and with placement noise. Three sweeps:
 * ``flat10`` (with ``--flat-sets N``): N subsets of 10 of a set of slabs only (``stackplan
   rocks --count 20 --seed 3 --kinds slab --ground``, or ``--flat-objects DIR``), greedy-30,
   ``verified`` with one and four backtracks (both take the flat-stones settings there by
-  themselves), with the rocks' settings forced (``verified-rocks``), with every build of a
-  check from the ground up (``verified-ground-up``) and, besides, without the leveling yaws
-  and the confirmation at each check (``verified-unlevelled``): how far the planners go where
-  the stones offer flat tops.
+  themselves), with the rocks' settings forced (``verified-rocks``), with the rocks' narrower
+  margin of placement errors in the checks (``verified-margin-2.5``), with every build of a
+  check from the ground up (``verified-ground-up``) and without the leveling yaws and the
+  confirmation at each check (``verified-unlevelled``): how far the planners go where the
+  stones offer flat tops, and what each of the flat-stones settings brings.
 
 It prints one table (median and mean tower count, verify standing rate without noise and the
 mean standing rate under noise, wall and CPU time per plan) and writes it, the per-sweep
@@ -80,22 +81,20 @@ MAIN = (
 
 
 #: Flat stones: the planners that matter on a set of slabs only. There the default takes the
-#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings,
-#: ``verified-ground-up`` the flat-stones settings with every build of a check from the ground
-#: up (the flat-stones settings before kept builds), and ``verified-unlevelled`` those without
-#: leveling yaws and without the confirmation at each check (the flat-stones settings before
-#: those two).
+#: flat-stones settings by itself; ``verified-rocks`` forces the rocks' settings, and each of
+#: the others the flat-stones settings with one of them as the rocks have it: the checks'
+#: placement errors of 2.5 mm / 2.5 degrees (``verified-margin-2.5``, the flat-stones
+#: settings before the margin of 3), every build of a check from the ground up
+#: (``verified-ground-up``), no leveling yaws and no confirmation at each check
+#: (``verified-unlevelled``).
 FLAT = (
     MAIN[0],
     MAIN[1],
     MAIN[3],
     PlannerEntry("verified", "verified-rocks", {"stones": "rocks"}),
+    PlannerEntry("verified", "verified-margin-2.5", {"noise_mm": 2.5, "noise_deg": 2.5}),
     PlannerEntry("verified", "verified-ground-up", {"chain_builds": False}),
-    PlannerEntry(
-        "verified",
-        "verified-unlevelled",
-        {"level": "off", "confirm_each": False, "chain_builds": False},
-    ),
+    PlannerEntry("verified", "verified-unlevelled", {"level": "off", "confirm_each": False}),
 )
 FLAT_SEED = 3
 FLAT_COUNT = 20

@@ -64,7 +64,8 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
     assert plan.parameters["max_layers"] == 1 and plan.count == 1
     forced = tmp_path / "rocks.json"
     assert _plan(box_set, forced, *args, "--param", "stones=rocks") == 0
-    assert load_plan(forced).extra["stones"] == {"stones": "rocks", "kind": "rocks"}
+    stones = load_plan(forced).extra["stones"]
+    assert (stones["stones"], stones["kind"], stones["set"]["noise_mm"]) == ("rocks", "rocks", 2.5)
 
 
 @pytest.mark.parametrize(
@@ -78,7 +79,7 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
         (["--sim-time-step-s", "5"], r"time_step_s must be a number in \(0, 0.1\], got 5.0"),
         # --param values arrive as whatever JSON makes of them, or as text
         (["--param", "backtracks=1.5"], r"backtracks must be an integer >= 0, got 1.5"),
-        (["--param", "noise_deg=abc"], r"noise_deg must be a number >= 0, got 'abc'"),
+        (["--param", "noise_deg=abc"], r"noise_deg must be None or a number >= 0, got 'abc'"),
         (["--param", "early_stop=1"], r"early_stop must be true or false, got 1"),
     ],
 )

@@ -183,6 +183,34 @@ def test_resuming_after_a_planner_default_changed_is_refused(
     assert (again.skipped, again.ran) == (4, 0)
 
 
+def test_a_changed_stone_setting_changes_the_verified_runs_fingerprints_only(tiny_set, monkeypatch):
+    """The ``verified`` planner's unset parameters are ``None`` in its resolved parameters and
+    take their values from a table by kind of stone: the table is part of what a run is known
+    by, so a changed setting is not passed off as the same run."""
+    from stackplan.assets import load_object_set
+    from stackplan.experiments.runner import plan_runs
+    from stackplan.planning import verified
+
+    planners = (
+        PlannerEntry("greedy", "greedy", FAST),
+        PlannerEntry("verified", "verified", FAST),
+    )
+    config, objects = tiny_config(tiny_set, planners=planners), load_object_set(tiny_set)
+
+    def fingerprints() -> dict[str, set[str]]:
+        found: dict[str, set[str]] = {}
+        for task in plan_runs(config, objects):
+            found.setdefault(task.planner, set()).add(task.fingerprint)
+        return found
+
+    before = fingerprints()
+    flat = {**verified.STONE_SETTINGS["flat"], "noise_mm": 4.0}
+    monkeypatch.setitem(verified.STONE_SETTINGS, "flat", flat)
+    after = fingerprints()
+    assert after["greedy"] == before["greedy"]
+    assert not after["verified"] & before["verified"]
+
+
 def test_a_failed_run_stops_the_sweep_and_keeps_the_finished_ones(tiny_set, tmp_path, monkeypatch):
     from stackplan.planning import registry
     from stackplan.planning.paper import GreedyPlanner

@@ -50,7 +50,7 @@ def test_registered_with_the_paper_and_its_own_parameters_checked():
         make_planner("verified", {"confirm_standing": -0.1})
     with pytest.raises(ParameterError, match="confirm_trials must be an integer >= 0"):
         make_planner("verified", {"confirm_trials": 2.5})
-    with pytest.raises(ParameterError, match="noise_mm must be a number >= 0, got 'abc'"):
+    with pytest.raises(ParameterError, match="noise_mm must be None or a number >= 0, got 'abc'"):
         make_planner("verified", {"noise_mm": "abc"})
     with pytest.raises(ParameterError, match="rest_speed_mm_s must be a number >= 0"):
         make_planner("verified", {"rest_speed_mm_s": -1.0})
@@ -309,6 +309,11 @@ def test_the_kind_of_stone_sets_only_the_parameters_left_unset():
     rocks = check.for_stones("rocks")
     assert (rocks.size_weight, rocks.offset_radius, rocks.retarget) == (1.0, 0.5, False)
     assert (rocks.level, rocks.confirm_each, rocks.chain_builds) == ("off", False, False)
+    # the checks' placement errors: a wider margin for flat stones, whose kept builds draw the
+    # lower tower's errors once
+    assert (flat.noise_mm, flat.noise_deg, rocks.noise_mm, rocks.noise_deg) == (3, 3, 2.5, 2.5)
+    given = make_planner("verified", {"noise_mm": 1.0}).check.for_stones("flat")
+    assert (given.noise_mm, given.noise_deg) == (1.0, 3.0)
     assert make_planner("verified", {"level": "off"}).check.for_stones("flat").level == "off"
     with pytest.raises(ParameterError, match="stones must be 'auto', 'rocks' or 'flat'"):
         make_planner("verified", {"stones": "slabs"})
@@ -322,6 +327,10 @@ def test_a_flat_set_is_planned_with_the_flat_settings_and_the_plan_says_so(shrin
     assert plan.extra["stones"]["stones"] == "auto"
     assert plan.extra["stones"]["kind"] == "flat"
     assert plan.parameters["stones"] == "auto" and plan.parameters["retarget"] is None
+    # what the unset parameters took, and only those
+    assert plan.extra["stones"]["set"]["retarget"] is True
+    assert plan.extra["stones"]["set"]["noise_mm"] == 3.0
+    assert "chain_builds" not in plan.extra["stones"]["set"]
     # re-targeting is on: the steps record how far their targets moved
     assert plan.count >= 2 and all("retarget_mm" in step.extra for step in plan.placements)
     for given in ({"stones": "rocks"}, {"retarget": False}):

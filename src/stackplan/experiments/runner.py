@@ -172,14 +172,20 @@ def plan_file_name(planner: str, cell: dict[str, Any], repeat: int) -> str:
     return f"{_slug(planner)}/{_slug(cell_part)}/r{repeat:03d}.json"
 
 
-def resolved_parameters(
-    entry: PlannerEntry, cell: dict[str, Any], config: SweepConfig
-) -> dict[str, Any]:
-    """Every parameter the planner of ``entry`` runs with in ``cell``, defaults included."""
+def resolved_keys(entry: PlannerEntry, cell: dict[str, Any], config: SweepConfig) -> dict[str, Any]:
+    """A run's fingerprint keys for what its planner resolves: ``resolved``, every parameter
+    the planner of ``entry`` runs with in ``cell``, defaults included; and ``settings``, only
+    for a planner with one, the table it sets its unset parameters from (the ``verified``
+    planner's ``stone_settings``), so that a changed default or setting is a changed run."""
     from stackplan.planning.registry import make_planner
 
     parameters = {**entry.parameters, **{k: v for k, v in cell.items() if k != N_OBJECTS}}
-    return dict(make_planner(entry.name, parameters, simulation=config.simulation).parameters())
+    planner = make_planner(entry.name, parameters, simulation=config.simulation)
+    resolved: dict[str, Any] = {"resolved": dict(planner.parameters())}
+    settings = getattr(planner, "settings", None)
+    if settings:
+        resolved["settings"] = settings
+    return resolved
 
 
 def check_planners(config: SweepConfig) -> None:
@@ -187,7 +193,7 @@ def check_planners(config: SweepConfig) -> None:
     for index, entry in enumerate(config.planners):
         for cell in config.cells():
             try:
-                resolved_parameters(entry, cell, config)
+                resolved_keys(entry, cell, config)
             except ParameterError as exc:
                 raise ConfigError(
                     f"{config.source}: planners[{index}] ({entry.label}): {exc}"
@@ -222,7 +228,7 @@ def plan_runs(
             )
         cells.append(cell)
     resolved = {
-        (entry.label, canonical_key(cell)): resolved_parameters(entry, cell, config)
+        (entry.label, canonical_key(cell)): resolved_keys(entry, cell, config)
         for entry in config.planners
         for cell in cells
     }
@@ -240,7 +246,7 @@ def plan_runs(
                         "planner": entry.name,
                         "parameters": parameters,
                         # the defaults too: a changed default is a changed run
-                        "resolved": resolved[(entry.label, canonical_key(cell))],
+                        **resolved[(entry.label, canonical_key(cell))],
                         "cell": cell,
                         "repeat": repeat,
                         "base_seed": config.base_seed,

@@ -37,7 +37,7 @@ changes what counts as valid and what happens when the best candidate is not:
    passes its noisy builds is confirmed instead, before it is placed, and the final tower
    needs nothing more.
 
-**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets six parameters by the shape
+**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets eight parameters by the shape
 of the objects, unless they are given: when at least two thirds of the objects are flat (one
 of their three most probable resting poses has a base and a top that each hold a circle of a
 third of the cube root of their volume, :func:`~stackplan.planning.resting.flatness`), the
@@ -62,6 +62,9 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
 - ``chain_builds`` (flat stones): a check's builds, but verify's nominal one, place the new
   object on kept builds of the tower placed so far
   (:class:`~stackplan.planning.chains.TowerChains`), not the whole tower from the ground up.
+- ``noise_mm``, ``noise_deg`` 3 (flat stones; 2.5 for rocks): the checks' placement errors.
+  Kept builds draw the lower tower's errors once per chain, not once per check, so a tower
+  passes on fewer independent draws; the wider margin pays for that.
 
 Each kind's settings lose on the other kind (``docs/planners.md``, "Flat stones").
 
@@ -130,10 +133,11 @@ class CheckParams:
     stones : str
         ``"rocks"``, ``"flat"`` or ``"auto"`` (the default): which of :data:`STONE_SETTINGS`
         the parameters left at ``None`` (``size_weight``, ``offset_radius``, ``retarget``,
-        ``level``, ``confirm_each``, ``chain_builds``) take. ``"auto"`` picks ``"flat"``
-        when at least :data:`FLAT_SHARE` of the objects to plan are flat
-        (:func:`~stackplan.planning.resting.flatness` at least :data:`FLAT_STONE`), else
-        ``"rocks"``; the plan file records the choice.
+        ``level``, ``confirm_each``, ``chain_builds``, ``noise_mm``, ``noise_deg``) take.
+        ``"auto"`` picks ``"flat"`` when at least :data:`FLAT_SHARE` of the objects to plan
+        are flat (:func:`~stackplan.planning.resting.flatness` at least :data:`FLAT_STONE`),
+        else ``"rocks"``; the plan file records the choice (``extra.stones``: ``kind``, and
+        under ``set`` the values the unset parameters took).
     size_weight : float or None
         Weight of the large-stones-low term added to the paper's cost when ranking (``None``:
         by ``stones``).
@@ -145,11 +149,13 @@ class CheckParams:
         Candidates at most built into the whole tower per layer, best ranked first.
     noise_trials : int
         Noisy builds of the tower per checked candidate (0: the nominal build only).
-    noise_mm, noise_deg : float
+    noise_mm, noise_deg : float or None
         Placement errors of the noisy builds, as ``stackplan verify --noise-mm --noise-deg``;
-        the defaults (2.5 mm, 2.5 degrees) are a quarter above the 2 mm / 2 degrees the
-        benchmark verifies with: a candidate picked because it passed a few noisy builds has
-        passed them partly by luck, and the margin pays for that.
+        ``None``: by ``stones``, 2.5 mm and 2.5 degrees for rocks, 3 and 3 for flat stones, a
+        quarter and a half above the 2 mm / 2 degrees the benchmark verifies with: a
+        candidate picked because it passed a few noisy builds has passed them partly by luck,
+        and the margin pays for that (on slabs, whose kept builds draw the lower tower's
+        errors once per chain, a quarter was not enough).
     min_standing : float
         Share of the noisy builds that must stand.
     settle_s, hold_s : float
@@ -226,8 +232,12 @@ class CheckParams:
     )
     checks: int = field(default=4, metadata={"help": "candidates built into the tower per layer"})
     noise_trials: int = field(default=4, metadata={"help": "noisy builds per checked candidate"})
-    noise_mm: float = field(default=2.5, metadata={"help": "std of the x, y placement error"})
-    noise_deg: float = field(default=2.5, metadata={"help": "std of the rotation error"})
+    noise_mm: float | None = field(
+        default=None, metadata={"help": "std of the x, y placement error (unset: stones)"}
+    )
+    noise_deg: float | None = field(
+        default=None, metadata={"help": "std of the rotation error (unset: stones)"}
+    )
     min_standing: float = field(
         default=1.0, metadata={"help": "share of the noisy builds that must stand"}
     )
@@ -285,8 +295,10 @@ class CheckParams:
         paramcheck.one_of(self, "stones", ("auto", *STONE_SETTINGS))
         if self.level is not None:
             paramcheck.one_of(self, "level", ("off", "yaw"))
-        paramcheck.numbers(self, ("size_weight", "offset_radius"), optional=True)
-        paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg", "rest_speed_mm_s"))
+        paramcheck.numbers(
+            self, ("size_weight", "offset_radius", "noise_mm", "noise_deg"), optional=True
+        )
+        paramcheck.numbers(self, ("top_weight", "rest_speed_mm_s"))
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
         paramcheck.flags(self, ("confirm_base", "prune"))
@@ -304,7 +316,8 @@ class CheckParams:
 #: spread over the top, where a broken rock's flat spot seldom sits over its centre. Flat
 #: stones: the targets where the built tower rests, large stones low, every drop over the
 #: centre of the top, each slab turned to level the top, each tower confirmed before it is
-#: placed, and checks that build on kept builds of the tower. The measurements are in
+#: placed, checks that build on kept builds of the tower, and a wider margin of placement
+#: errors in the checks (kept builds draw the lower tower's errors once). The measurements are in
 #: ``docs/planners.md``, "Flat stones".
 STONE_SETTINGS: dict[str, dict[str, Any]] = {
     "rocks": {
@@ -314,6 +327,8 @@ STONE_SETTINGS: dict[str, dict[str, Any]] = {
         "level": "off",
         "confirm_each": False,
         "chain_builds": False,
+        "noise_mm": 2.5,
+        "noise_deg": 2.5,
     },
     "flat": {
         "size_weight": 3.0,
@@ -322,6 +337,8 @@ STONE_SETTINGS: dict[str, dict[str, Any]] = {
         "level": "yaw",
         "confirm_each": True,
         "chain_builds": True,
+        "noise_mm": 3.0,
+        "noise_deg": 3.0,
     },
 }
 #: A candidate's area of support is taken to be at most this times half the surface of the
@@ -501,6 +518,8 @@ class VerifiedSearch:
             check.level,
             check.confirm_each,
             check.chain_builds,
+            check.noise_mm,
+            check.noise_deg,
         ):
             raise ParameterError("a search needs check parameters set for a kind of stone")
         self.objects = list(objects)
@@ -1024,6 +1043,13 @@ class VerifiedPlanner:
     def parameters(self) -> dict[str, Any]:
         return {**self.paper.to_dict(), **asdict(self.check)}
 
+    @property
+    def settings(self) -> dict[str, Any]:
+        """What the parameters left at ``None`` take, by kind of stone
+        (:data:`STONE_SETTINGS`): a sweep's run fingerprints include it, so a changed setting
+        is a changed run."""
+        return {"stone_settings": STONE_SETTINGS}
+
     def plan(
         self,
         objects: Sequence[ObjectDef],
@@ -1033,12 +1059,16 @@ class VerifiedPlanner:
     ) -> PlanResult:
         poses = object_poses(objects) if self.needs_poses else {obj.id: () for obj in objects}
         kind, record = choose_stones(objects, self.check, poses)
+        check = self.check.for_stones(kind)
+        record["set"] = {
+            k: getattr(check, k) for k in STONE_SETTINGS[kind] if getattr(self.check, k) is None
+        }
         log.info("planning for %s stones (stones=%s)", kind, self.check.stones)
         with make_evaluator(self.paper, simulation=self.simulation) as evaluator:
             search = VerifiedSearch(
                 objects,
                 paper=self.paper,
-                check=self.check.for_stones(kind),
+                check=check,
                 simulation=self.simulation,
                 rng=rng,
                 evaluator=evaluator,
