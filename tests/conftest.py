@@ -129,3 +129,17 @@ def box_stack_plan(box_set, make_plan):
         return make_plan(box_set, steps, **kwargs)
 
     return build
+
+
+@pytest.fixture(scope="session")
+def renormalised_quaternions() -> list[np.ndarray]:
+    """Unit quaternions (as a Pose normalised them) that a second division by their norm moves
+    in the last bits: what a plan file must read back unchanged."""
+    from stackplan.physics import Pose
+
+    found = []
+    for q in np.random.default_rng(0).normal(size=(200, 4)):
+        once = Pose(np.zeros(3), q).quaternion_xyzw
+        if not np.array_equal(Pose(np.zeros(3), once).quaternion_xyzw, once):
+            found.append(once)
+    return found

@@ -38,8 +38,25 @@ def test_plan_round_trips(planned, plan_file):
     assert loaded.count == planned.count >= 1
     for a, b in zip(loaded.placements, planned.placements, strict=True):
         assert np.array_equal(a.pose.position, b.pose.position)
-        assert np.allclose(a.pose.quaternion_xyzw, b.pose.quaternion_xyzw, atol=1e-15)
+        # bit for bit: a plan read back is the plan that was verified
+        assert np.array_equal(a.pose.quaternion_xyzw, b.pose.quaternion_xyzw)
         assert a.cost == b.cost and a.extra == b.extra
+
+
+def test_a_plan_read_back_is_the_plan_bit_for_bit(planned, tmp_path, renormalised_quaternions):
+    """Quaternions that a second normalisation would move come back as they were saved."""
+    import dataclasses
+
+    from stackplan.physics import Pose
+
+    placements = tuple(
+        dataclasses.replace(p, pose=Pose.stored(p.pose.position, q))
+        for p, q in zip(planned.placements, renormalised_quaternions, strict=False)
+    )
+    plan = dataclasses.replace(planned, placements=placements)
+    loaded = load_plan(save_plan(plan, tmp_path / "plan.json"))
+    for a, b in zip(loaded.placements, plan.placements, strict=True):
+        assert np.array_equal(a.pose.quaternion_xyzw, b.pose.quaternion_xyzw)
 
 
 def test_plan_file_holds_what_a_motion_planner_needs(planned, plan_file):

@@ -22,6 +22,11 @@ def _check(values: Sequence[float] | np.ndarray, size: int, name: str) -> np.nda
     return array
 
 
+#: How far from 1 the norm of a stored quaternion may be for :meth:`Pose.stored` to keep it
+#: as it is (a quaternion that :class:`Pose` normalised is within a few units of 1e-16).
+UNIT_TOLERANCE = 1e-12
+
+
 @dataclass(frozen=True)
 class Pose:
     """Pose of an object frame in the world frame.
@@ -49,6 +54,18 @@ class Pose:
     @classmethod
     def identity(cls) -> Pose:
         return cls(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
+
+    @classmethod
+    def stored(cls, position: Sequence[float], quaternion_xyzw: Sequence[float]) -> Pose:
+        """A pose as a file stored it, bit for bit: a quaternion already of unit length (within
+        :data:`UNIT_TOLERANCE`) is kept as it is, not divided by its norm again. Dividing moves
+        the last bits of some quaternions, and the build of a marginal tower can follow them,
+        so a plan read back would not be quite the plan that was planned and verified."""
+        pose = cls(position, quaternion_xyzw)
+        quaternion = np.asarray(quaternion_xyzw, dtype=float)
+        if abs(float(np.linalg.norm(quaternion)) - 1.0) <= UNIT_TOLERANCE:
+            object.__setattr__(pose, "quaternion_xyzw", quaternion.copy())
+        return pose
 
     @classmethod
     def from_rotation(cls, position: Sequence[float], rotation: Rotation) -> Pose:

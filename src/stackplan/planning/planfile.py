@@ -142,7 +142,7 @@ class Plan:
                 raise fail(f"{where}: object {object_id!r} is placed twice")
             seen.add(object_id)
             try:
-                pose = Pose(step["position"], step["quaternion_xyzw"])
+                pose = Pose.stored(step["position"], step["quaternion_xyzw"])
             except Exception as exc:
                 raise fail(f"{where}: bad pose ({exc})") from None
             numbers = {}
