@@ -556,17 +556,20 @@ def settled_poses(
     params: VerifyParams,
     simulation: SimParams,
     *,
+    errors: Sequence[tuple[np.ndarray, Rotation]] | None = None,
     rest_speed_mm_s: float = 0.0,
 ) -> tuple[Pose, ...] | None:
     """Where every object of the tower ends in its nominal build (:func:`verify_plan`'s, the
-    full times), or ``None`` when that build does not stand. A planner that re-targets its
-    plan to these poses plans on the tower as it stands, not as it was planned. A positive
+    full times), or with the given placement ``errors``, or ``None`` when that build does not
+    stand (the build of :func:`build_stands`). A planner that re-targets its plan to these
+    poses plans on the tower as it stands, not as it was planned. A positive
     ``rest_speed_mm_s`` moves on once the tower is at rest, as in :func:`build_stands`."""
     build = _build(
         placements,
         objects,
         params,
         simulation,
+        errors=errors,
         stop_on_failure=True,
         rest_speed_mm_s=rest_speed_mm_s,
     )

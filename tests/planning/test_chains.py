@@ -145,6 +145,11 @@ def test_a_tower_that_does_not_follow_the_one_placed_is_built_from_the_ground_up
         chains.begin()
         assert chains.noisy_falls(plan.placements, boxes[:2], trials=1, allowed=0) == 0
         assert chains.fallbacks == 1 and chains.placed == 2
+        # a noisy build from the ground up that stands gives its poses, as a kept one does
+        rng = np.random.default_rng(1)
+        poses = chains.check(chains.chains[0], plan.placements, boxes[:2], rng)
+        assert poses is not None and len(poses) == 2
+        assert abs(poses[1].position[2] - plan.placements[1].pose.position[2]) < 0.005
     finally:
         chains.close()
 

@@ -44,7 +44,6 @@ from stackplan.verify import (
     BuildMark,
     TowerBuild,
     VerifyParams,
-    build_stands,
     placement_errors,
     settled_poses,
 )
@@ -207,13 +206,10 @@ class TowerChains:
         if not self.follows(tower) or not self.ready(chain, rng):
             self.fallbacks += 1
             self.placed += len(tower)
-            if rng is None:
-                return settled_poses(tower, objects, params, self.simulation, rest_speed_mm_s=rest)
-            errors = placement_errors(len(tower), self.noisy, rng)
-            stood = build_stands(
+            errors = None if rng is None else placement_errors(len(tower), self.noisy, rng)
+            return settled_poses(
                 tower, objects, params, self.simulation, errors=errors, rest_speed_mm_s=rest
             )
-            return () if stood else None
         build = chain.build
         assert build is not None
         error = placement_errors(1, self.noisy, rng)[0] if rng is not None else None
