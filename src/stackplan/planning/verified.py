@@ -305,11 +305,15 @@ class CheckParams:
         paramcheck.flags(self, ("retarget", "confirm_each", "chain_builds"), optional=True)
         paramcheck.typed(self)
 
+    def stone_values(self, kind: str) -> dict[str, Any]:
+        """The values :data:`STONE_SETTINGS` gives, for ``kind`` (``"rocks"`` or ``"flat"``),
+        to the parameters left at ``None``."""
+        return {k: v for k, v in STONE_SETTINGS[kind].items() if getattr(self, k) is None}
+
     def for_stones(self, kind: str) -> CheckParams:
         """These parameters with those left at ``None`` set as :data:`STONE_SETTINGS` has
-        them for ``kind`` (``"rocks"`` or ``"flat"``)."""
-        unset = {k: v for k, v in STONE_SETTINGS[kind].items() if getattr(self, k) is None}
-        return dataclasses.replace(self, **unset)
+        them for ``kind`` (:meth:`stone_values`)."""
+        return dataclasses.replace(self, **self.stone_values(kind))
 
 
 #: What ``stones`` sets, for the parameters left unset. Rocks: the paper's ranking and drops
@@ -1059,16 +1063,13 @@ class VerifiedPlanner:
     ) -> PlanResult:
         poses = object_poses(objects) if self.needs_poses else {obj.id: () for obj in objects}
         kind, record = choose_stones(objects, self.check, poses)
-        check = self.check.for_stones(kind)
-        record["set"] = {
-            k: getattr(check, k) for k in STONE_SETTINGS[kind] if getattr(self.check, k) is None
-        }
+        record["set"] = self.check.stone_values(kind)
         log.info("planning for %s stones (stones=%s)", kind, self.check.stones)
         with make_evaluator(self.paper, simulation=self.simulation) as evaluator:
             search = VerifiedSearch(
                 objects,
                 paper=self.paper,
-                check=check,
+                check=self.check.for_stones(kind),
                 simulation=self.simulation,
                 rng=rng,
                 evaluator=evaluator,
