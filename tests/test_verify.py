@@ -10,6 +10,7 @@ from stackplan.errors import ParameterError, PlanFileError
 from stackplan.physics import Pose
 from stackplan.verify import (
     VerifyParams,
+    count_falls,
     placement_errors,
     simulation_from_plan,
     verify_plan,
@@ -214,3 +215,18 @@ def test_verify_reads_the_plans_simulation_once(box_set, box_stack_plan, caplog)
     broken = dataclasses.replace(plan, simulation={"time_step_s": -1.0})
     with pytest.raises(PlanFileError, match=r"^p\.json: bad simulation parameters"):
         verify_plan(broken, objects_of(broken, box_set), source="p.json")
+
+
+def test_counting_falls_stops_at_the_first_fall_past_those_allowed():
+    made = []
+
+    def builds(verdicts):
+        for verdict in verdicts:
+            made.append(verdict)
+            yield verdict
+
+    assert count_falls(builds([True, False, True, False]), allowed=2) == 2
+    made.clear()
+    assert count_falls(builds([False, True, False, True, True]), allowed=1) is None
+    assert made == [False, True, False]  # the builds after the deciding fall are not made
+    assert count_falls([], allowed=0) == 0

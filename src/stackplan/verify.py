@@ -42,7 +42,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -548,6 +548,18 @@ def build_stands(
         rest_speed_mm_s=rest_speed_mm_s,
     )
     return build.stands(len(placements))
+
+
+def count_falls(stands: Iterable[bool], allowed: int) -> int | None:
+    """How many of the builds ``stands`` judges fall, or ``None`` as soon as that is more than
+    ``allowed``: ``stands`` is consumed lazily, so the builds after that are not made."""
+    failures = 0
+    for stood in stands:
+        if not stood:
+            failures += 1
+            if failures > allowed:
+                return None
+    return failures
 
 
 def settled_poses(

@@ -44,6 +44,7 @@ from stackplan.verify import (
     BuildMark,
     TowerBuild,
     VerifyParams,
+    count_falls,
     placement_errors,
     settled_poses,
 )
@@ -243,11 +244,9 @@ class TowerChains:
     ) -> int | None:
         """In how many of the noisy chains ``first`` to ``first + trials`` ``tower`` falls,
         or ``None`` as soon as that is more than ``allowed``."""
-        failures = 0
         chains = self.chains[first : first + trials]
-        for chain, child in zip(chains, self.rng.spawn(trials), strict=True):
-            if self.check(chain, tower, objects, child) is None:
-                failures += 1
-                if failures > allowed:
-                    return None
-        return failures
+        builds = zip(chains, self.rng.spawn(trials), strict=True)
+        return count_falls(
+            (self.check(chain, tower, objects, child) is not None for chain, child in builds),
+            allowed,
+        )

@@ -696,27 +696,24 @@ class VerifiedSearch:
     ) -> int | None:
         """In how many of ``trials`` noisy builds the tower falls, or ``None`` as soon as that
         is more than ``allowed`` (by default, as many as ``share`` standing leaves)."""
-        from stackplan.verify import build_stands, placement_errors
+        from stackplan.verify import build_stands, count_falls, placement_errors
 
         if allowed is None:
             allowed = _allowed_falls(trials, share)
         if trials <= 0:
             return 0
-        failures = 0
-        for child in self.rng.spawn(trials):
-            errors = placement_errors(len(placements), self.noisy, child)
-            if not build_stands(
+        builds = (
+            build_stands(
                 placements,
                 objects,
                 self.noisy,
                 self.simulation,
-                errors=errors,
+                errors=placement_errors(len(placements), self.noisy, child),
                 rest_speed_mm_s=self.check.rest_speed_mm_s,
-            ):
-                failures += 1
-                if failures > allowed:
-                    return None
-        return failures
+            )
+            for child in self.rng.spawn(trials)
+        )
+        return count_falls(builds, allowed)
 
     def new_frame(self, levels: Sequence[Level], remaining: Sequence[ObjectDef]) -> _Frame:
         """One layer's candidates on ``levels``, drawn for every remaining object (in the
