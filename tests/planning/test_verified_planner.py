@@ -551,3 +551,43 @@ def test_confirm_each_refuses_a_tower_that_fails_the_confirmation_when_it_is_che
     assert builds and set(builds.values()) == {6}
     assert each.extra["confirmation"] == {"searched": 2, "dropped": []}
     assert sum(r.extra["checked"] for r in each.trace if r.layer == 2) >= 1
+
+
+def test_confirm_upto_confirms_the_short_towers_when_they_are_checked(shrinking_boxes, monkeypatch):
+    import stackplan.verify
+
+    real = stackplan.verify.build_stands
+    builds: dict[tuple, int] = {}
+
+    def towers_of_three_tip_now_and_then(placements, *args, errors=None, **kwargs):
+        # every noisy build is counted; a tower of three falls in its 5th and 6th: it passes
+        # a layer's four builds and fails a confirmation of ten that allows one fall
+        if errors is not None:
+            key = (*(p.object_id for p in placements), *placements[-1].pose.position.round(6))
+            builds[key] = builds.get(key, 0) + 1
+            if len(placements) == 3 and builds[key] in (5, 6):
+                return False
+        return real(placements, *args, errors=errors, **kwargs)
+
+    def most_builds(height: int) -> int:
+        return max(n for key, n in builds.items() if len(key) == height + 3)
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", towers_of_three_tip_now_and_then)
+    quick = {**QUICK, "stones": "rocks"}
+    plain = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
+    assert plain.count == 4 and most_builds(2) == 4  # the towers of two: four builds each
+    builds.clear()
+    two = run_planner(
+        shrinking_boxes, planner="verified", parameters={**quick, "confirm_upto": 2}, seed=0
+    )
+    assert two.count == 4
+    assert most_builds(2) == 10  # confirmed when checked
+    assert most_builds(3) == 4  # not: the final confirmation builds the tower of four only
+    builds.clear()
+    three = run_planner(
+        shrinking_boxes, planner="verified", parameters={**quick, "confirm_upto": 3}, seed=0
+    )
+    assert three.count == 2  # every tower of three refused when checked
+    assert {n for key, n in builds.items() if len(key) == 6} == {6}
+    with pytest.raises(ParameterError, match="confirm_upto must be an integer >= 0, got -1"):
+        make_planner("verified", {"confirm_upto": -1})

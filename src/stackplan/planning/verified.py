@@ -183,6 +183,14 @@ class CheckParams:
         ``confirm_trials`` noisy builds when it is checked (cheap: one object), or the next
         candidate is tried. Off by default: on the benchmark's rocks it made every plan robust
         but stacked fewer stones on 10 (``docs/planners.md``).
+    confirm_upto : int
+        A checked tower of at most this many objects (but one) that passes its noisy builds is
+        confirmed before it is placed, as ``confirm_each`` confirms every one (0: none); the
+        final tower is still confirmed at the end. With the confirmation only at the end, a
+        search whose one tower of two fails it ends with a single stone, where another
+        candidate on that base might have stood. Off by default: on the benchmark's rocks it
+        stacked about as many, and the towers of two it saved were the fragile ones
+        (``docs/planners.md``).
     prune : bool
         Evaluate a layer's objects as the walk down the ranking needs them, those whose
         candidates might rank best first, and leave out those whose candidates cannot rank
@@ -263,6 +271,10 @@ class CheckParams:
     confirm_base: bool = field(
         default=False, metadata={"help": "a base is confirmed when it is checked"}
     )
+    confirm_upto: int = field(
+        default=0,
+        metadata={"help": "towers of at most this many objects confirmed when checked"},
+    )
     retarget: bool | None = field(
         default=None, metadata={"help": "targets become the poses the built tower rests at"}
     )
@@ -286,7 +298,14 @@ class CheckParams:
     def __post_init__(self) -> None:
         paramcheck.integers(
             self,
-            ("resting_poses", "resting_yaws", "noise_trials", "backtracks", "confirm_trials"),
+            (
+                "resting_poses",
+                "resting_yaws",
+                "noise_trials",
+                "backtracks",
+                "confirm_trials",
+                "confirm_upto",
+            ),
             minimum=0,
         )
         paramcheck.integers(self, ("checks",), minimum=1)
@@ -547,7 +566,10 @@ class VerifiedSearch:
                 noisy=self.noisy,
                 simulation=simulation,
                 rest_speed_mm_s=check.rest_speed_mm_s,
-                slots=max(check.noise_trials, check.confirm_trials if check.confirm_each else 0),
+                slots=max(
+                    check.noise_trials,
+                    check.confirm_trials if check.confirm_each or check.confirm_upto > 1 else 0,
+                ),
                 rng=rng,
             )
 
@@ -619,7 +641,11 @@ class VerifiedSearch:
             # the confirmation never drops the base, so it is confirmed here
             if not self.stands_noisy(tower, objects, check.confirm_trials, check.confirm_standing):
                 return None
-        elif len(tower) > 1 and check.confirm_each and check.confirm_trials:
+        elif (
+            len(tower) > 1
+            and (check.confirm_each or len(tower) <= check.confirm_upto)
+            and check.confirm_trials
+        ):
             # the confirmation now, the builds just made counting towards its trials
             trials, share = check.confirm_trials, check.confirm_standing
             more = trials - check.noise_trials
