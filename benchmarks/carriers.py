@@ -30,11 +30,12 @@ import json
 import statistics
 import sys
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from stackplan.assets.objectdef import ObjectDef, load_object_set
 from stackplan.errors import StackplanError
@@ -181,6 +182,9 @@ def main() -> int:
                 pool.submit(census, index, within, args.base_poses, args.checks, args.seed)
                 for _, index, within in jobs
             ]
+            with tqdm(total=len(futures), desc="carriers", unit="stone") as bar:
+                for _ in as_completed(futures):
+                    bar.update()
             records = [future.result() for future in futures]
     except StackplanError as exc:
         parser.exit(2, f"carriers: error: {exc}\n")
