@@ -48,8 +48,6 @@ from stackplan.planning.verified import VerifiedPlanner, VerifiedSearch, object_
 
 #: Base poses whose up axes (in the object's frame) are closer than this are one pose.
 SAME_POSE_DEG = 10.0
-#: The planner's final confirmation: builds, and the share that must stand.
-CONFIRM_TRIALS, CONFIRM_STANDING = 10, 0.9
 
 _objects: list[ObjectDef] = []
 _poses: dict[str, Any] = {}
@@ -63,9 +61,9 @@ def _load(root: str) -> None:
 
 
 def census(
-    index: int, pool: tuple[str, ...] | None, base_poses: int, checks: int, seed: int
+    index: int, within: tuple[str, ...] | None, base_poses: int, checks: int, seed: int
 ) -> dict[str, Any]:
-    """Does object ``index`` carry another of ``pool`` (ids; ``None``: the whole set), in
+    """Does object ``index`` carry another of ``within`` (ids; ``None``: the whole set), in
     one of its ``base_poses`` standing poses on the ground? Its record: flatness, the poses
     tried and what stood on it."""
     base = _objects[index]
@@ -79,7 +77,7 @@ def census(
         "poses_tried": 0,
         "carries": None,
     }
-    others = [obj for obj in _objects if obj.id != base.id and (pool is None or obj.id in pool)]
+    others = [obj for obj in _objects if obj.id != base.id and (within is None or obj.id in within)]
     with make_evaluator(planner.paper, simulation=planner.simulation) as evaluator:
         search = VerifiedSearch(
             _objects,
@@ -110,7 +108,10 @@ def census(
             while (found := search.next_standing(frame, list(tower), [base], [level])) is not None:
                 chosen, pair = found
                 top = frame.remaining[chosen.index]
-                if search.stands_noisy(pair, [base, top], CONFIRM_TRIALS, CONFIRM_STANDING):
+                # the planner's final confirmation of the tower of two
+                if search.stands_noisy(
+                    pair, [base, top], check.confirm_trials, check.confirm_standing
+                ):
                     record["carries"] = {
                         "object": top.id,
                         "base_pose": record["poses_tried"],

@@ -52,14 +52,11 @@ def judge(
     if robust_count:
         robust = 0
         for count in range(plan.count, 0, -1):
-            if count == plan.count:
-                stands, share = report.stands, standing / params.trials
-            else:
+            part = report
+            if count < plan.count:
                 bottom = dataclasses.replace(plan, placements=plan.placements[:count])
                 part = verify_plan(bottom, objects[:count], params, rng=seed, source=str(path))
-                stands = part.stands
-                share = sum(trial.stands for trial in part.trials) / params.trials
-            if stands and share >= ROBUST:
+            if part.stands and sum(t.stands for t in part.trials) / params.trials >= ROBUST:
                 robust = count
                 break
     return report.count, report.stands, standing, robust

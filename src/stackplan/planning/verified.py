@@ -329,6 +329,11 @@ class CheckParams:
         to the parameters left at ``None``."""
         return {k: v for k, v in STONE_SETTINGS[kind].items() if getattr(self, k) is None}
 
+    def confirmed_when_checked(self, objects: int) -> bool:
+        """Is a checked tower of ``objects`` objects that passes its noisy builds confirmed
+        before it is placed (``confirm_each``, ``confirm_upto``; never a single object)?"""
+        return objects > 1 and (bool(self.confirm_each) or objects <= self.confirm_upto)
+
     def for_stones(self, kind: str) -> CheckParams:
         """These parameters with those left at ``None`` set as :data:`STONE_SETTINGS` has
         them for ``kind`` (:meth:`stone_values`)."""
@@ -566,9 +571,10 @@ class VerifiedSearch:
                 noisy=self.noisy,
                 simulation=simulation,
                 rest_speed_mm_s=check.rest_speed_mm_s,
+                # towers of two are the first confirmed when checked, if any are
                 slots=max(
                     check.noise_trials,
-                    check.confirm_trials if check.confirm_each or check.confirm_upto > 1 else 0,
+                    check.confirm_trials if check.confirmed_when_checked(2) else 0,
                 ),
                 rng=rng,
             )
@@ -641,11 +647,7 @@ class VerifiedSearch:
             # the confirmation never drops the base, so it is confirmed here
             if not self.stands_noisy(tower, objects, check.confirm_trials, check.confirm_standing):
                 return None
-        elif (
-            len(tower) > 1
-            and (check.confirm_each or len(tower) <= check.confirm_upto)
-            and check.confirm_trials
-        ):
+        elif check.confirmed_when_checked(len(tower)) and check.confirm_trials:
             # the confirmation now, the builds just made counting towards its trials
             trials, share = check.confirm_trials, check.confirm_standing
             more = trials - check.noise_trials
