@@ -26,7 +26,6 @@ subset, so the bound is loose the other way.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 from collections import defaultdict
@@ -39,6 +38,7 @@ from tqdm import tqdm
 
 from stackplan.assets.objectdef import ObjectDef, load_object_set
 from stackplan.errors import StackplanError
+from stackplan.experiments.results import read_results
 from stackplan.planning.paper import trial_placement
 from stackplan.planning.parallel import make_evaluator
 from stackplan.planning.registry import make_planner
@@ -126,13 +126,9 @@ def read_subsets(path: Path) -> tuple[dict[int, list[str]], dict[int, dict[str, 
     on each (by label)."""
     objects: dict[int, list[str]] = {}
     counts: dict[int, dict[str, int]] = defaultdict(dict)
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
-        try:
-            record = json.loads(line)
-            counts[record["repeat"]][record["planner"]] = record["count"]
-            objects[record["repeat"]] = record["objects"]
-        except (ValueError, KeyError, TypeError) as exc:
-            raise StackplanError(f"{path}:{number}: not a results record ({exc})") from None
+    for record in read_results(path):
+        counts[record.repeat][record.planner] = record.count
+        objects[record.repeat] = list(record.objects)
     if not objects:
         raise StackplanError(f"{path}: no results records")
     return objects, counts
@@ -165,8 +161,6 @@ def main() -> int:
         if args.subsets is None:
             subsets, counts = {0: list(ids)}, {}
         else:
-            if not args.subsets.is_file():
-                raise StackplanError(f"{args.subsets}: no such results file")
             subsets, counts = read_subsets(args.subsets)
             unknown = sorted({i for s in subsets.values() for i in s} - set(ids))
             if unknown:
