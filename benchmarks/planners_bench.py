@@ -5,12 +5,13 @@ same random subsets of one generated objects set and the same seeds, and every p
 by ``stackplan verify``, without and with placement noise. Three sweeps:
 
 * ``planners10``: subsets of 10 rocks (``--sets10`` of them), greedy with 30 samples per object
-  (the issue's time reference), the default planner (``verified`` with its default of one
-  backtrack, ``verified-b1``: the paper's candidates judged by verify's build in the loop),
-  the same without backtracking (``verified-b0``) and with four (``verified-b4``), the
-  stability planner (``stable``) and the flat-stones settings forced on rocks
+  (the issue's time reference), the default planner (``verified``: the paper's candidates
+  judged by verify's build in the loop, with the rocks' default of two backtracks and the
+  other towers found confirmed when the tallest is cut down), the same with one backtrack
+  (``verified-b1``, the default before), none (``verified-b0``) and four (``verified-b4``),
+  the stability planner (``stable``) and the flat-stones settings forced on rocks
   (``verified-flat``: ``stones`` ``"flat"``);
-* ``planners25``: subsets of 25 rocks (``--sets25``), the same six planners;
+* ``planners25``: subsets of 25 rocks (``--sets25``), the same seven planners;
 * ``ablation`` (with ``--ablation verified|stable``): the rungs of that planner, each adding
   one idea, on the first ``--ablation-sets`` subsets of 10;
 * ``flat10`` (with ``--flat-sets N``): N subsets of 10 of a set of slabs only (``stackplan
@@ -70,7 +71,8 @@ SCENE_COUNT = 40
 #: The main comparison: the paper's planner at the issue's time reference, and ours.
 MAIN = (
     PlannerEntry("greedy", "greedy-30", {"n_samples": 30}),
-    PlannerEntry("verified", "verified", {}),  # the default: one backtrack, confirmed
+    PlannerEntry("verified", "verified", {}),  # the default: two backtracks on rocks, confirmed
+    PlannerEntry("verified", "verified-b1", {"backtracks": 1}),
     PlannerEntry("verified", "verified-b0", {"backtracks": 0}),
     PlannerEntry("verified", "verified-b4", {"backtracks": 4}),
     PlannerEntry("stable", "stable", {}),
@@ -88,9 +90,7 @@ MAIN = (
 #: (``verified-ground-up``), no leveling yaws and no confirmation at each check
 #: (``verified-unlevelled``).
 FLAT = (
-    MAIN[0],
-    MAIN[1],
-    MAIN[3],
+    *(entry for entry in MAIN if entry.label in ("greedy-30", "verified", "verified-b4")),
     PlannerEntry("verified", "verified-rocks", {"stones": "rocks"}),
     PlannerEntry("verified", "verified-margin-2.5", {"noise_mm": 2.5, "noise_deg": 2.5}),
     PlannerEntry("verified", "verified-ground-up", {"chain_builds": False}),

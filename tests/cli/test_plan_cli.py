@@ -78,7 +78,7 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
         (["--param", "nonsense"], r"--param 'nonsense': expected KEY=VALUE"),
         (["--sim-time-step-s", "5"], r"time_step_s must be a number in \(0, 0.1\], got 5.0"),
         # --param values arrive as whatever JSON makes of them, or as text
-        (["--param", "backtracks=1.5"], r"backtracks must be an integer >= 0, got 1.5"),
+        (["--param", "backtracks=1.5"], r"backtracks must be None or an integer >= 0, got 1.5"),
         (["--param", "noise_deg=abc"], r"noise_deg must be None or a number >= 0, got 'abc'"),
         (["--param", "early_stop=1"], r"early_stop must be true or false, got 1"),
     ],

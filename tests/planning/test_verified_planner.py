@@ -132,6 +132,40 @@ def test_a_dead_end_is_undone_and_the_layer_below_tries_another_object(
     assert revisits and revisits[0].layer == 0
 
 
+def test_a_dead_layer_draws_its_candidates_again_before_it_gives_up(shrinking_boxes, monkeypatch):
+    import stackplan.verify
+
+    real = stackplan.verify.settled_poses
+    towers_of_two = []
+
+    def the_first_two_towers_of_two_fall(placements, *args, **kwargs):
+        # the first two towers of two checked fall in their nominal build, whatever they are
+        if len(placements) == 2:
+            towers_of_two.append(placements[-1].object_id)
+            if len(towers_of_two) <= 2:
+                return None
+        return real(placements, *args, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "settled_poses", the_first_two_towers_of_two_fall)
+    quick = {**QUICK, "checks": 1, "backtracks": 0, "stones": "rocks"}
+    counts, layer_one_draws = [], []
+    for resample in (0, 1, 2):
+        towers_of_two.clear()
+        plan = run_planner(
+            shrinking_boxes,
+            planner="verified",
+            parameters={**quick, "resample": resample},
+            seed=0,
+        )
+        counts.append(plan.count)
+        layer_one_draws.append([r.extra["draw"] for r in plan.trace if r.layer == 1])
+    # one check per draw: the third draw's tower of two is the first that stands
+    assert counts[0] == counts[1] == 1 and counts[2] >= 2
+    assert layer_one_draws == [[0], [0, 1], [0, 1, 2]]
+    with pytest.raises(ParameterError, match="resample must be an integer >= 0, got -1"):
+        make_planner("verified", {"resample": -1})
+
+
 def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
     shrinking_boxes, monkeypatch
 ):
@@ -170,8 +204,53 @@ def test_confirmation_drops_the_top_until_the_tower_stands_under_noise(
             {"object": top[3], "objects": 4, "failed": "noisy"},
             {"object": top[2], "objects": 3, "failed": "noisy"},
         ],
+        "others": [],  # no other tower was placed
     }
-    assert unconfirmed.extra["confirmation"] == {"searched": 4, "dropped": []}
+    assert unconfirmed.extra["confirmation"] == {"searched": 4, "dropped": [], "others": []}
+
+
+def test_when_the_tallest_tower_fails_its_confirmation_another_found_may_stand(
+    shrinking_boxes, monkeypatch
+):
+    import stackplan.verify
+
+    real_build, real_settle = stackplan.verify.build_stands, stackplan.verify.settled_poses
+
+    def nothing_stands_on_two(placements, *args, **kwargs):
+        # no tower of three stands: every search ends in dead ends at the third layer
+        return None if len(placements) >= 3 else real_settle(placements, *args, **kwargs)
+
+    def b1_on_top_tips(placements, *args, errors=None, **kwargs):
+        # a tower of two topped by b1 falls in every noisy build
+        if errors is not None and len(placements) == 2 and placements[1].object_id == "b1":
+            return False
+        return real_build(placements, *args, errors=errors, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "settled_poses", nothing_stands_on_two)
+    monkeypatch.setattr(stackplan.verify, "build_stands", b1_on_top_tips)
+    # no noisy builds in the checks: the confirmation at the end is the first to see b1 tip
+    quick = {**QUICK, "stones": "rocks", "noise_trials": 0, "backtracks": 2}
+    alone = run_planner(
+        shrinking_boxes,
+        planner="verified",
+        parameters={**quick, "confirm_others": False},
+        seed=0,
+    )
+    found = [r.chosen for r in alone.trace if r.layer == 1 and r.chosen]
+    assert found[0] == "b1" and len(found) == 3  # three towers of two found, b1's first
+    assert alone.count == 1 and alone.extra["confirmation"]["dropped"][0]["object"] == "b1"
+    others = run_planner(
+        shrinking_boxes,
+        planner="verified",
+        parameters={**quick, "confirm_others": True},
+        seed=0,
+    )
+    assert others.object_ids == (alone.object_ids[0], found[1])
+    assert others.extra["confirmation"]["others"] == [
+        {"objects": [alone.object_ids[0], found[1]], "stood": 2}
+    ]
+    assert others.extra["confirmation"]["searched"] == alone.extra["confirmation"]["searched"] == 2
+    assert others.status.value == "no_valid_candidate"
 
 
 def test_a_base_that_fails_its_confirmation_is_not_the_base(shrinking_boxes, monkeypatch):
@@ -417,7 +496,7 @@ def test_retargeted_towers_get_verifys_full_build_only_when_they_would_be_placed
     quick.update(confirm_trials=0, confirm_each=False)  # the final tower's full build
     plan = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
     assert plan.object_ids == ("b0", "b1")  # every third box is refused in the search
-    assert plan.extra["confirmation"] == {"searched": 2, "dropped": []}
+    assert plan.extra["confirmation"] == {"searched": 2, "dropped": [], "others": []}
     threes = [n for n in full_builds if n == 3]
     assert threes and len(threes) % 2 == 0  # the re-targeted tower, then the planned poses
     assert full_builds[-1] == 2  # the final tower
@@ -549,7 +628,7 @@ def test_confirm_each_refuses_a_tower_that_fails_the_confirmation_when_it_is_che
     assert each.count == 2
     # refused when checked: four builds, then the confirmation's until the second fall
     assert builds and set(builds.values()) == {6}
-    assert each.extra["confirmation"] == {"searched": 2, "dropped": []}
+    assert each.extra["confirmation"] == {"searched": 2, "dropped": [], "others": []}
     assert sum(r.extra["checked"] for r in each.trace if r.layer == 2) >= 1
 
 

@@ -27,17 +27,21 @@ changes what counts as valid and what happens when the best candidate is not:
    builds under placement errors (``noise_mm``, ``noise_deg``, drawn from the planner's
    generator), is placed. The noisy builds move on once the tower is at rest
    (``rest_speed_mm_s``); the nominal build runs verify's full times.
-4. **Depth first.** When no candidate of a layer stands, the placement below is undone and the
+4. **Depth first.** When no candidate of a layer stands, the layer may draw its candidates
+   afresh (``resample`` times, 0 by default); then the placement below is undone and the
    next standing candidate of that layer (another object) is placed instead, at most
-   ``backtracks`` times; the search keeps the tallest tower found.
+   ``backtracks`` times (2 for rocks, 1 for flat stones); the search keeps the tallest tower
+   found.
 5. **Confirmation.** The tallest tower is built ``confirm_trials`` more times under the same
    noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped (never
-   the base; ``confirm_base`` confirms a base when it is checked). With ``retarget`` it must
+   the base; ``confirm_base`` confirms a base when it is checked). When it loses objects, the
+   other towers the search placed are confirmed too, tallest first, while one could still be
+   taller (``confirm_others``), and the tallest that stands is the plan. With ``retarget`` it must
    also stand in verify's nominal build first. With ``confirm_each`` every checked tower that
    passes its noisy builds is confirmed instead, before it is placed, and the final tower
    needs nothing more.
 
-**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets eight parameters by the shape
+**Two kinds of stone.** ``stones`` (``"auto"`` by default) sets nine parameters by the shape
 of the objects, unless they are given: when at least two thirds of the objects are flat (one
 of their three most probable resting poses has a base and a top that each hold a circle of a
 third of the cube root of their volume, :func:`~stackplan.planning.resting.flatness`), the
@@ -52,6 +56,9 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
   tower as it stands (fine parts, settled), which is lower by millimetres that add up with
   height; on slabs that is what ends the rocks' settings' towers.
 - ``size_weight`` 3 (flat stones; 0 for rocks): large stones low.
+- ``backtracks`` 1 (flat stones; 2 for rocks): on slabs a dead end is seldom undone for
+  long, on rocks the second undone buys a taller tower (with ``confirm_others``, the towers
+  of two that a dead end leaves behind are the ones the confirmation falls back on).
 - ``offset_radius`` 0 (flat stones; 0.5 for rocks): a slab's flat top is over its centre, a
   broken rock's flat spot seldom is.
 - ``level`` ``"yaw"`` (flat stones; ``"off"`` for rocks): a resting pose's first yaw on a
@@ -132,8 +139,9 @@ class CheckParams:
         Yaws per resting pose (evenly spaced from a random phase).
     stones : str
         ``"rocks"``, ``"flat"`` or ``"auto"`` (the default): which of :data:`STONE_SETTINGS`
-        the parameters left at ``None`` (``size_weight``, ``offset_radius``, ``retarget``,
-        ``level``, ``confirm_each``, ``chain_builds``, ``noise_mm``, ``noise_deg``) take.
+        the parameters left at ``None`` (``size_weight``, ``backtracks``, ``offset_radius``,
+        ``retarget``, ``level``, ``confirm_each``, ``chain_builds``, ``noise_mm``,
+        ``noise_deg``) take.
         ``"auto"`` picks ``"flat"`` when at least :data:`FLAT_SHARE` of the objects to plan
         are flat (:func:`~stackplan.planning.resting.flatness` at least :data:`FLAT_STONE`),
         else ``"rocks"``; the plan file records the choice (``extra.stones``: ``kind``, and
@@ -165,10 +173,16 @@ class CheckParams:
         radius of the largest circle inside the top's polygon of support, around the paper's
         drop point (its centroid), not always to the centroid: the flat spot of a broken
         rock's top is seldom over the centre of its footprint (``None``: by ``stones``).
-    backtracks : int
+    backtracks : int or None
         When no candidate of a layer stands, the placement below is undone and the next
         standing candidate of that layer (another object) placed instead, at most this many
-        times per search; the tallest tower found is the plan. 0 is a greedy search.
+        times per search; the tallest tower found is the plan. 0 is a greedy search
+        (``None``: by ``stones``, 2 for rocks and 1 for flat stones).
+    resample : int
+        When no candidate of a layer stands, the layer draws a fresh set of candidates (new
+        random orientations, yaws and drop points, ``checks`` more towers) up to this many
+        times before the placement below is undone (0: never). A top on which few candidates
+        stay is where a tower ends, and drawing there again is cheaper than undoing a layer.
     rest_speed_mm_s : float
         A noisy build ends each settling time, and the hold, once every object has been slower
         than this for a quarter of a second (0: verify's full times). The nominal build always
@@ -183,6 +197,13 @@ class CheckParams:
         ``confirm_trials`` noisy builds when it is checked (cheap: one object), or the next
         candidate is tried. Off by default: on the benchmark's rocks it made every plan robust
         but stacked fewer stones on 10 (``docs/planners.md``).
+    confirm_others : bool
+        When the tallest tower found loses objects in the confirmation, the other towers the
+        search placed are confirmed too, tallest first (the first found of equals), while one
+        of them could still be taller than the best confirmed so far; the tallest confirmed is
+        the plan. Without it a search whose one tower of two fails the confirmation ends with
+        a single stone, though it may have placed other towers of two that stand. On by
+        default; it costs nothing where the confirmation cuts nothing.
     confirm_upto : int
         A checked tower of at most this many objects (but one) that passes its noisy builds is
         confirmed before it is placed, as ``confirm_each`` confirms every one (0: none); the
@@ -255,8 +276,13 @@ class CheckParams:
         default=None,
         metadata={"help": "resting drops spread over this share of the top's inner radius"},
     )
-    backtracks: int = field(
-        default=1, metadata={"help": "dead ends undone, trying the layer below again"}
+    backtracks: int | None = field(
+        default=None,
+        metadata={"help": "dead ends undone, trying the layer below again (unset: stones)"},
+    )
+    resample: int = field(
+        default=0,
+        metadata={"help": "fresh draws of a layer's candidates when none of them stands"},
     )
     rest_speed_mm_s: float = field(
         default=1.0,
@@ -270,6 +296,10 @@ class CheckParams:
     )
     confirm_base: bool = field(
         default=False, metadata={"help": "a base is confirmed when it is checked"}
+    )
+    confirm_others: bool = field(
+        default=True,
+        metadata={"help": "the other towers found are confirmed when the tallest is cut down"},
     )
     confirm_upto: int = field(
         default=0,
@@ -302,13 +332,14 @@ class CheckParams:
                 "resting_poses",
                 "resting_yaws",
                 "noise_trials",
-                "backtracks",
+                "resample",
                 "confirm_trials",
                 "confirm_upto",
             ),
             minimum=0,
         )
         paramcheck.integers(self, ("checks",), minimum=1)
+        paramcheck.integers(self, ("backtracks",), minimum=0, optional=True)
         if self.resting_poses and not self.resting_yaws:
             raise ParameterError("resting_yaws must be at least 1 when resting_poses is")
         paramcheck.one_of(self, "stones", ("auto", *STONE_SETTINGS))
@@ -320,7 +351,7 @@ class CheckParams:
         paramcheck.numbers(self, ("top_weight", "rest_speed_mm_s"))
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
-        paramcheck.flags(self, ("confirm_base", "prune"))
+        paramcheck.flags(self, ("confirm_base", "confirm_others", "prune"))
         paramcheck.flags(self, ("retarget", "confirm_each", "chain_builds"), optional=True)
         paramcheck.typed(self)
 
@@ -340,16 +371,18 @@ class CheckParams:
         return dataclasses.replace(self, **self.stone_values(kind))
 
 
-#: What ``stones`` sets, for the parameters left unset. Rocks: the paper's ranking and drops
-#: spread over the top, where a broken rock's flat spot seldom sits over its centre. Flat
-#: stones: the targets where the built tower rests, large stones low, every drop over the
-#: centre of the top, each slab turned to level the top, each tower confirmed before it is
-#: placed, checks that build on kept builds of the tower, and a wider margin of placement
-#: errors in the checks (kept builds draw the lower tower's errors once). The measurements are in
+#: What ``stones`` sets, for the parameters left unset. Rocks: the paper's ranking, drops
+#: spread over the top, where a broken rock's flat spot seldom sits over its centre, and two
+#: dead ends undone. Flat stones: the targets where the built tower rests, large stones low,
+#: every drop over the centre of the top, each slab turned to level the top, each tower
+#: confirmed before it is placed, checks that build on kept builds of the tower, a wider
+#: margin of placement errors in the checks (kept builds draw the lower tower's errors once),
+#: and one dead end undone. The measurements are in
 #: ``docs/planners.md``, "Flat stones".
 STONE_SETTINGS: dict[str, dict[str, Any]] = {
     "rocks": {
         "size_weight": 0.0,
+        "backtracks": 2,
         "offset_radius": 0.5,
         "retarget": False,
         "level": "off",
@@ -360,6 +393,7 @@ STONE_SETTINGS: dict[str, dict[str, Any]] = {
     },
     "flat": {
         "size_weight": 3.0,
+        "backtracks": 1,
         "offset_radius": 0.0,
         "retarget": True,
         "level": "yaw",
@@ -440,6 +474,7 @@ class _Frame:
     position: int = 0  # next candidate in ``ranked`` to look at
     checked: int = 0  # towers built so far
     dead_ends: set[str] = field(default_factory=set)  # objects placed here that led nowhere
+    draw: int = 0  # how many fresh draws of the layer's candidates came before this one
 
     @property
     def candidates(self) -> int:
@@ -541,6 +576,7 @@ class VerifiedSearch:
 
         if None in (
             check.size_weight,
+            check.backtracks,
             check.offset_radius,
             check.retarget,
             check.level,
@@ -910,6 +946,7 @@ class VerifiedSearch:
         frames: list[_Frame] = []
         trace: list[LayerRecord] = []
         saved: list[list[Placement]] = []  # the plan before each layer
+        towers: list[tuple[Placement, ...]] = []  # every tower placed, in the order found
         best: tuple[Placement, ...] = ()
         backtracks = self.check.backtracks
         limit = self.paper.max_layers
@@ -943,6 +980,7 @@ class VerifiedSearch:
                     seconds=time.perf_counter() - began,
                     extra={
                         "revisit": not fresh,
+                        "draw": frame.draw,
                         "checked": frame.checked - checks_before,
                         "rank": None if chosen is None else chosen.rank,
                         "outcomes": {
@@ -965,10 +1003,17 @@ class VerifiedSearch:
                 placed.append(obj)
                 cost = chosen.trial.cost
                 levels.append(Level(obj=obj, pose=cost.pose, support=cost.support))
+                towers.append(tuple(placements))
                 if len(placements) > len(best):
                     best = tuple(placements)
                 continue
             # a dead end: nothing stands on this tower
+            if frame.draw < self.check.resample:
+                # draw the layer's candidates again before undoing the layer below
+                again = self.new_frame(levels, remaining)
+                again.draw, again.dead_ends = frame.draw + 1, frame.dead_ends
+                frames[-1] = again
+                continue
             frames.pop()
             if not placements or backtracks <= 0:
                 break
@@ -982,17 +1027,55 @@ class VerifiedSearch:
         if status is not Status.NO_VALID_CANDIDATE:
             best = tuple(placements)
         confirmed, dropped = self.confirmed(best)
+        others: list[dict[str, Any]] = []
+        if self.check.confirm_others and len(confirmed) < len(best):
+            confirmed, others = self.confirmed_other(towers, best, confirmed)
         if len(confirmed) < len(best):
             # the top placement did not stand up to the confirmation: it was not valid after all
             status = Status.NO_VALID_CANDIDATE
-        best = confirmed
         return PlanResult(
-            placements=best,
+            placements=confirmed,
             status=status,
             trace=tuple(trace),
             planning_seconds=time.perf_counter() - start,
-            extra={"confirmation": {"searched": len(confirmed) + len(dropped), "dropped": dropped}},
+            extra={
+                "confirmation": {
+                    "searched": len(best),
+                    "dropped": dropped,
+                    "others": others,
+                }
+            },
         )
+
+    def confirmed_other(
+        self,
+        towers: Sequence[tuple[Placement, ...]],
+        best: tuple[Placement, ...],
+        confirmed: tuple[Placement, ...],
+    ) -> tuple[tuple[Placement, ...], list[dict[str, Any]]]:
+        """The tallest of the confirmed ``best`` (the search's tallest tower cut down to
+        ``confirmed``) and of the other ``towers`` found, confirmed tallest first while one
+        could still be taller (:meth:`confirmed`); and a record of each other tower tried (its
+        objects' ids and how many of them stood). A tower of the same objects as one already
+        judged (a part of ``best``, or of a tower tried before; with ``retarget`` its targets
+        may differ by the re-targetings since) is not built again."""
+
+        def key(tower: Sequence[Placement]) -> tuple[str, ...]:
+            return tuple(p.object_id for p in tower)
+
+        judged = {key(best[:k]) for k in range(len(confirmed), len(best) + 1)}
+        record: list[dict[str, Any]] = []
+        for tower in sorted(towers, key=len, reverse=True):  # stable: the first found first
+            if len(tower) <= len(confirmed):
+                break
+            if key(tower) in judged:
+                continue
+            kept, _dropped = self.confirmed(tower)
+            judged.update(key(tower[:k]) for k in range(len(kept), len(tower) + 1))
+            record.append({"objects": [p.object_id for p in tower], "stood": len(kept)})
+            if len(kept) > len(confirmed):
+                confirmed = kept
+        return confirmed, record
 
     def confirmed(
         self, tower: tuple[Placement, ...]
@@ -1140,30 +1223,38 @@ _ALL_OFF: dict[str, Any] = {
     "rest_speed_mm_s": 0.0,
     "backtracks": 0,
     "confirm_trials": 0,
+    "confirm_others": False,
     "checks": 8,
 }
+#: A rung's change that takes the parameter's default.
+_DEFAULT = object()
 
-#: Each rung switches one more idea on (to its default), in this order.
-_RUNGS: tuple[tuple[str, str], ...] = (
-    ("1-tower-check", ""),
-    ("2-resting", "resting_poses"),  # + resting poses (a flat face down)
-    ("3-offsets", "offset_radius"),  # + resting drops spread over the top
-    ("4-noise", "noise_trials"),  # + the tower must also stand in noisy builds
-    ("5-early-stop", "early_stop"),  # + the early stop of every candidate's simulations
-    ("6-rest-exit", "rest_speed_mm_s"),  # + noisy builds move on once the tower rests
-    ("7-backtrack-1", "backtracks"),  # + one dead end undone
-    ("8-confirm", "confirm_trials"),  # + the final tower confirmed
-    ("9-checks-4", "checks"),  # - half the tower checks per layer (the default)
+#: Each rung switches one more idea on (to its default, or to the value given), in this order.
+_RUNGS: tuple[tuple[str, str, Any], ...] = (
+    ("1-tower-check", "", None),
+    ("2-resting", "resting_poses", _DEFAULT),  # + resting poses (a flat face down)
+    ("3-offsets", "offset_radius", _DEFAULT),  # + resting drops spread over the top
+    ("4-noise", "noise_trials", _DEFAULT),  # + the tower must also stand in noisy builds
+    ("5-early-stop", "early_stop", _DEFAULT),  # + the early stop of every candidate's simulations
+    ("6-rest-exit", "rest_speed_mm_s", _DEFAULT),  # + noisy builds move on once the tower rests
+    ("7-backtrack-1", "backtracks", 1),  # + one dead end undone
+    ("8-confirm", "confirm_trials", _DEFAULT),  # + the final tower confirmed
+    ("9-checks-4", "checks", _DEFAULT),  # - half the tower checks per layer
+    ("10-backtrack-2", "backtracks", _DEFAULT),  # + a second dead end undone (rocks' setting)
+    ("11-confirm-others", "confirm_others", _DEFAULT),  # + the other towers found confirmed
 )
 
 
 def _ablation() -> tuple[tuple[str, dict[str, Any]], ...]:
     rungs = []
     off = dict(_ALL_OFF)
-    for label, idea in _RUNGS:
-        off.pop(idea, None)
+    for label, idea, value in _RUNGS:
+        if idea and value is _DEFAULT:
+            off.pop(idea, None)
+        elif idea:
+            off[idea] = value
         rungs.append((label, dict(off)))
-    return (*rungs, ("10-backtrack-4", {"backtracks": 4}))
+    return (*rungs, ("12-backtrack-4", {"backtracks": 4}))
 
 
 #: The rungs of the ablation (``benchmarks/planners_bench.py --ablation verified``), each adding
