@@ -574,17 +574,7 @@ class VerifiedSearch:
     ) -> None:
         from stackplan.verify import VerifyParams
 
-        if None in (
-            check.size_weight,
-            check.backtracks,
-            check.offset_radius,
-            check.retarget,
-            check.level,
-            check.confirm_each,
-            check.chain_builds,
-            check.noise_mm,
-            check.noise_deg,
-        ):
+        if check.stone_values("rocks"):  # a parameter that stones sets is still unset
             raise ParameterError("a search needs check parameters set for a kind of stone")
         self.objects = list(objects)
         self.paper, self.check, self.simulation = paper, check, simulation
@@ -1229,9 +1219,9 @@ _ALL_OFF: dict[str, Any] = {
 #: A rung's change that takes the parameter's default.
 _DEFAULT = object()
 
-#: Each rung switches one more idea on (to its default, or to the value given), in this order.
+#: After the first rung (every idea off), each rung switches one more idea on (to its default,
+#: or to the value given), in this order.
 _RUNGS: tuple[tuple[str, str, Any], ...] = (
-    ("1-tower-check", "", None),
     ("2-resting", "resting_poses", _DEFAULT),  # + resting poses (a flat face down)
     ("3-offsets", "offset_radius", _DEFAULT),  # + resting drops spread over the top
     ("4-noise", "noise_trials", _DEFAULT),  # + the tower must also stand in noisy builds
@@ -1246,12 +1236,12 @@ _RUNGS: tuple[tuple[str, str, Any], ...] = (
 
 
 def _ablation() -> tuple[tuple[str, dict[str, Any]], ...]:
-    rungs = []
     off = dict(_ALL_OFF)
+    rungs = [("1-tower-check", dict(off))]
     for label, idea, value in _RUNGS:
-        if idea and value is _DEFAULT:
-            off.pop(idea, None)
-        elif idea:
+        if value is _DEFAULT:
+            off.pop(idea)
+        else:
             off[idea] = value
         rungs.append((label, dict(off)))
     return (*rungs, ("12-backtrack-4", {"backtracks": 4}))
