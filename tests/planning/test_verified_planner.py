@@ -470,7 +470,8 @@ def test_retargeted_towers_get_verifys_full_build_only_when_they_would_be_placed
 ):
     """With ``retarget`` the search checks towers with builds that move on at rest; verify's
     nominal build (full times) runs on a tower that has passed its noisy builds (then on the
-    planned poses if it falls), and on the final tower."""
+    planned poses if it falls), and on the final tower. Without it, on a tower that has
+    passed its noisy builds too."""
     import stackplan.verify
 
     real_settled, real_build = stackplan.verify.settled_poses, stackplan.verify.build_stands
@@ -506,7 +507,12 @@ def test_retargeted_towers_get_verifys_full_build_only_when_they_would_be_placed
     base_only = run_planner(shrinking_boxes, planner="verified", parameters=quick, seed=0)
     assert base_only.object_ids == ("b0",)
     assert max(full_builds) == 1
-    # without retarget every checked tower gets the full build, before its noisy builds
+    # without retarget too: a checked tower gets the full build after its noisy builds
+    full_builds.clear()
+    kept = run_planner(
+        shrinking_boxes, planner="verified", parameters={**quick, "retarget": False}, seed=0
+    )
+    assert kept.object_ids == ("b0",) and max(full_builds) == 1
     full_builds.clear()
     noisy["fail_from"] = 99
     kept = run_planner(

@@ -26,7 +26,8 @@ changes what counts as valid and what happens when the best candidate is not:
    tower stands, and with ``noise_trials`` also stands in at least ``min_standing`` of that many
    builds under placement errors (``noise_mm``, ``noise_deg``, drawn from the planner's
    generator), is placed. The noisy builds move on once the tower is at rest
-   (``rest_speed_mm_s``); the nominal build runs verify's full times.
+   (``rest_speed_mm_s``) and come first; the nominal build, with verify's full times, only
+   for a tower that has passed them.
 4. **Depth first.** When no candidate of a layer stands, the layer may draw its candidates
    afresh (``resample`` times, 0 by default); then the placement below is undone and the
    next standing candidate of that layer (another object) is placed instead, at most
@@ -652,11 +653,13 @@ class VerifiedSearch:
             moved = 1 if self.chains is not None else len(tower)
             planned = tower
             tower = (*tower[:-moved], *retargeted(tower[-moved:], settled[-moved:]))
-        elif not self.full_build_stands(tower, objects):
-            return None
         allowed = _allowed_falls(check.noise_trials, check.min_standing)
         falls = self.check_falls(tower, objects, check.noise_trials, allowed)
         if falls is None:
+            return None
+        if not check.retarget and not self.full_build_stands(tower, objects):
+            # verify's own build after the noisy ones: it runs full times, and most towers
+            # that fail a check fall under noise first
             return None
         if check.retarget and not self.full_build_stands(tower, objects):
             # a tower that passed the builds that move on at rest, built with verify's full
