@@ -638,6 +638,44 @@ def test_confirm_each_refuses_a_tower_that_fails_the_confirmation_when_it_is_che
     assert sum(r.extra["checked"] for r in each.trace if r.layer == 2) >= 1
 
 
+def test_reconfirm_builds_the_final_tower_from_the_ground_up_after_kept_builds(
+    shrinking_boxes, monkeypatch
+):
+    """Kept builds confirm each tower on the chains' noisy instances of the lower tower; with
+    ``reconfirm`` the final tower is built again from the ground up, every error drawn anew,
+    and its top dropped while it falls there."""
+    import stackplan.verify
+
+    real = stackplan.verify.build_stands
+    ground_up: list[int] = []
+
+    def three_fall_from_the_ground(placements, *args, errors=None, **kwargs):
+        # the kept builds never come here; a noisy build from the ground up of three falls
+        if errors is not None:
+            ground_up.append(len(placements))
+            if len(placements) >= 3:
+                return False
+        return real(placements, *args, errors=errors, **kwargs)
+
+    monkeypatch.setattr(stackplan.verify, "build_stands", three_fall_from_the_ground)
+    flat = {**QUICK, "chain_builds": True, "confirm_each": True, "retarget": True}
+    kept = run_planner(
+        shrinking_boxes, planner="verified", parameters={**flat, "reconfirm": False}, seed=0
+    )
+    assert kept.count >= 3 and not ground_up  # the chains passed it, nothing else built it
+    again = run_planner(shrinking_boxes, planner="verified", parameters=flat, seed=0)
+    assert again.count == 2
+    assert ground_up[0] == kept.count  # the searched tower, built from the ground up
+    confirmation = again.extra["confirmation"]
+    assert confirmation["searched"] == kept.count
+    assert [d["failed"] for d in confirmation["dropped"]] == ["noisy"] * (kept.count - 2)
+
+
+def test_reconfirm_must_be_a_switch():
+    with pytest.raises(ParameterError, match="reconfirm"):
+        make_planner("verified", {"reconfirm": "yes"})
+
+
 def test_confirm_upto_confirms_the_short_towers_when_they_are_checked(shrinking_boxes, monkeypatch):
     import stackplan.verify
 

@@ -37,10 +37,11 @@ changes what counts as valid and what happens when the best candidate is not:
    noise; while fewer than ``confirm_standing`` of them stand, its top object is dropped (never
    the base; ``confirm_base`` confirms a base when it is checked). When it loses objects, the
    other towers the search placed are confirmed too, tallest first, while one could still be
-   taller (``confirm_others``), and the tallest that stands is the plan. With ``retarget`` it must
-   also stand in verify's nominal build first. With ``confirm_each`` every checked tower that
-   passes its noisy builds is confirmed instead, before it is placed, and the final tower
-   needs nothing more.
+   taller (``confirm_others``), and the tallest that stands is the plan. With ``retarget`` (and
+   without ``confirm_each``, whose towers had it when checked) it must also stand in verify's
+   nominal build first. With ``confirm_each`` every checked tower that
+   passes its noisy builds is confirmed too, before it is placed, and (``reconfirm``) the
+   final tower once more from the ground up, every error drawn afresh.
 
 **Two kinds of stone.** ``stones`` (``"auto"`` by default) sets nine parameters by the shape
 of the objects, unless they are given: when at least two thirds of the objects are flat (one
@@ -65,8 +66,10 @@ search takes the flat-stones settings, else the rocks' (:data:`STONE_SETTINGS`):
 - ``level`` ``"yaw"`` (flat stones; ``"off"`` for rocks): a resting pose's first yaw on a
   tower is the one that leaves the most nearly level top, so the tapers of the slabs do not
   add up.
-- ``confirm_each`` (flat stones): a tower is confirmed when it is checked, not once at the
-  end, so the search goes on where the confirmation would only have cut the tower down.
+- ``confirm_each`` (flat stones): a tower is confirmed when it is checked, so the search
+  goes on where the confirmation would only have cut the tower down; the final tower is
+  confirmed once more from the ground up (``reconfirm``), because with ``chain_builds`` the
+  checks' builds share the lower tower's errors.
 - ``chain_builds`` (flat stones): a check's builds, but verify's nominal one, place the new
   object on kept builds of the tower placed so far
   (:class:`~stackplan.planning.chains.TowerChains`), not the whole tower from the ground up.
@@ -230,9 +233,16 @@ class CheckParams:
         A checked tower that passes its ``noise_trials`` builds is built under noise until it
         has had ``confirm_trials`` (those passed count) before it is placed, and must stand in
         ``confirm_standing`` of them, or the next candidate is checked; the final tower then
-        needs no confirmation. The search goes on from a tower the confirmation would have cut
-        down, at the price of ``confirm_trials - noise_trials`` more builds of every tower that
-        passes its noisy builds. ``None``: by ``stones``.
+        needs no confirmation but ``reconfirm``'s. The search goes on from a tower the
+        confirmation would have cut down, at the price of ``confirm_trials - noise_trials``
+        more builds of every tower that passes its noisy builds. ``None``: by ``stones``.
+    reconfirm : bool
+        With ``confirm_each``, the final tower is still confirmed as a tower is without it:
+        built ``confirm_trials`` more times under noise from the ground up, its top dropped
+        while fewer than ``confirm_standing`` of them stand. With ``chain_builds`` the
+        confirmations at each check stand on the kept builds' noisy instances of the lower
+        tower, drawn once per chain; these builds draw every object's errors afresh. On by
+        default; it does nothing without ``confirm_each`` (the rocks' setting).
     level : str or None
         ``"yaw"``: on a tower, the first yaw of every resting pose is the one that leaves the
         most nearly level top (:func:`leveling_yaw`; the others evenly spaced from it), where
@@ -317,6 +327,10 @@ class CheckParams:
         default=None,
         metadata={"help": "a checked tower is confirmed before it is placed (unset: stones)"},
     )
+    reconfirm: bool = field(
+        default=True,
+        metadata={"help": "with confirm_each, the final tower is confirmed again from the ground"},
+    )
     level: str | None = field(
         default=None,
         metadata={"help": "'off' or 'yaw': resting poses turned to level the top (unset: stones)"},
@@ -352,7 +366,7 @@ class CheckParams:
         paramcheck.numbers(self, ("top_weight", "rest_speed_mm_s"))
         paramcheck.numbers(self, ("settle_s", "hold_s"), strict=True)
         paramcheck.numbers(self, ("min_standing", "confirm_standing"), maximum=1.0)
-        paramcheck.flags(self, ("confirm_base", "confirm_others", "prune"))
+        paramcheck.flags(self, ("confirm_base", "confirm_others", "prune", "reconfirm"))
         paramcheck.flags(self, ("retarget", "confirm_each", "chain_builds"), optional=True)
         paramcheck.typed(self)
 
@@ -1080,15 +1094,17 @@ class VerifiedSearch:
         ``confirm_trials`` noisy builds
         (a single object needs no noisy builds), and a record of each object dropped (its id,
         the height of the tower it topped and the build that tower failed)."""
-        if self.check.confirm_each:
-            # every tower placed was confirmed (and with retarget fully built) when checked
+        # with confirm_each every tower placed was confirmed (and with retarget fully built)
+        # when it was checked
+        if self.check.confirm_each and not self.check.reconfirm:
             return tower, []
+        full_build = self.check.retarget and not self.check.confirm_each
         trials = self.check.confirm_trials
         by_id = {obj.id: obj for obj in self.objects}
         dropped: list[dict[str, Any]] = []
         while tower:
             objects = [by_id[p.object_id] for p in tower]
-            if self.check.retarget and not self.full_build_stands(tower, objects):
+            if full_build and not self.full_build_stands(tower, objects):
                 log.info("the tower of %d does not stand in verify's build", len(tower))
                 failed = "nominal"
             elif not trials or len(tower) == 1:
