@@ -672,7 +672,7 @@ def test_reconfirm_builds_the_final_tower_from_the_ground_up_after_kept_builds(
 
 
 def test_reconfirm_must_be_a_switch():
-    with pytest.raises(ParameterError, match="reconfirm"):
+    with pytest.raises(ParameterError, match="reconfirm must be true or false, got 'yes'"):
         make_planner("verified", {"reconfirm": "yes"})
 
 

@@ -671,15 +671,13 @@ class VerifiedSearch:
         falls = self.check_falls(tower, objects, check.noise_trials, allowed)
         if falls is None:
             return None
-        if not check.retarget and not self.full_build_stands(tower, objects):
-            # verify's own build after the noisy ones: it runs full times, and most towers
-            # that fail a check fall under noise first
-            return None
-        if check.retarget and not self.full_build_stands(tower, objects):
-            # a tower that passed the builds that move on at rest, built with verify's full
-            # times: once per candidate that would be placed, not once per check. Its planned
-            # poses next (without a rest exit, the build that found where it rests was that
-            # build already)
+        # verify's own build (full times) after the noisy ones, which most towers that fail a
+        # check fail first: once per candidate that would be placed, not once per check
+        if not self.full_build_stands(tower, objects):
+            if not check.retarget:
+                return None
+            # the re-targeted tower fell: its planned poses next (without a rest exit, the
+            # build that found where it rests was that build already)
             tower = planned
             if check.rest_speed_mm_s and not self.full_build_stands(tower, objects):
                 return None
