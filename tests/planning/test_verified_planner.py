@@ -509,10 +509,10 @@ def test_retargeted_towers_get_verifys_full_build_only_when_they_would_be_placed
     assert max(full_builds) == 1
     # without retarget too: a checked tower gets the full build after its noisy builds
     full_builds.clear()
-    kept = run_planner(
+    base_only = run_planner(
         shrinking_boxes, planner="verified", parameters={**quick, "retarget": False}, seed=0
     )
-    assert kept.object_ids == ("b0",) and max(full_builds) == 1
+    assert base_only.object_ids == ("b0",) and max(full_builds) == 1
     full_builds.clear()
     noisy["fail_from"] = 99
     kept = run_planner(
