@@ -56,6 +56,23 @@ def test_registered_with_the_paper_and_its_own_parameters_checked():
         make_planner("verified", {"rest_speed_mm_s": -1.0})
 
 
+def test_the_thorough_preset_widens_the_search_and_yields_to_given_parameters(shrinking_boxes):
+    default, thorough = make_planner("verified"), make_planner("verified-thorough")
+    assert (default.name, thorough.name) == ("verified", "verified-thorough")
+    assert thorough.paper.n_samples == 3 * default.paper.n_samples
+    assert thorough.check.checks == 2 * default.check.checks
+    assert thorough.check.resting_yaws == 2 * default.check.resting_yaws
+    assert thorough.check.backtracks == 16 and default.check.backtracks is None
+    assert thorough.paper.early_stop and thorough.check.noise_trials == default.check.noise_trials
+    given = make_planner("verified-thorough", {"checks": 3, "early_stop": False})
+    assert given.check.checks == 3 and given.check.backtracks == 16 and not given.paper.early_stop
+    plan = run_planner(
+        shrinking_boxes, planner="verified-thorough", parameters={**QUICK, "checks": 2}, seed=0
+    )
+    assert plan.planner == "verified-thorough" and plan.parameters["backtracks"] == 16
+    assert plan.object_ids == ("b0", "b1", "b2", "b3")
+
+
 def test_boxes_of_decreasing_size_stack_largest_first(shrinking_boxes):
     plan = run_planner(shrinking_boxes, planner="verified", parameters=QUICK, seed=0)
     assert plan.object_ids == ("b0", "b1", "b2", "b3")

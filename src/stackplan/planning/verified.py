@@ -116,7 +116,7 @@ from stackplan.planning.base import (
 from stackplan.planning.chains import TowerChains
 from stackplan.planning.paper import PaperParams, Trial, sample_orientation, trial_placement
 from stackplan.planning.parallel import ObjectEvaluator, ObjectTask, make_evaluator
-from stackplan.planning.registry import register_planner
+from stackplan.planning.registry import PlannerFactory, register_planner
 from stackplan.planning.resting import (
     RestingParams,
     RestingPose,
@@ -1146,15 +1146,15 @@ class VerifiedPlanner:
     """The ``verified`` planner behind the :class:`~stackplan.planning.base.Planner`
     interface."""
 
-    name = "verified"
-
     def __init__(
         self,
         paper: PaperParams | None = None,
         check: CheckParams | None = None,
         *,
         simulation: SimParams | None = None,
+        name: str = "verified",
     ) -> None:
+        self.name = name
         self.paper = paper or PaperParams()
         self.check = check or CheckParams()
         self.simulation = simulation or SimParams()
@@ -1205,20 +1205,42 @@ _PAPER_FIELDS = {f.name for f in dataclasses.fields(PaperParams)}
 _CHECK_FIELDS = {f.name for f in dataclasses.fields(CheckParams)}
 
 
-def _make_verified(*, simulation: SimParams | None = None, **parameters: Any) -> VerifiedPlanner:
-    unknown = set(parameters) - _PAPER_FIELDS - _CHECK_FIELDS
-    if unknown:
-        raise TypeError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
-    # the early stop halves the physics of every candidate; its rare wrong verdicts cost
-    # nothing here, because the tower check judges whatever would be placed
-    paper = PaperParams(
-        **{"early_stop": True, **{k: v for k, v in parameters.items() if k in _PAPER_FIELDS}}
-    )
-    check = CheckParams(**{k: v for k, v in parameters.items() if k in _CHECK_FIELDS})
-    return VerifiedPlanner(paper, check, simulation=simulation)
+def _factory(name: str, defaults: Mapping[str, Any]) -> PlannerFactory:
+    def make(*, simulation: SimParams | None = None, **parameters: Any) -> VerifiedPlanner:
+        unknown = set(parameters) - _PAPER_FIELDS - _CHECK_FIELDS
+        if unknown:
+            raise TypeError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        # the early stop halves the physics of every candidate; its rare wrong verdicts cost
+        # nothing here, because the tower check judges whatever would be placed
+        values = {"early_stop": True, **defaults, **parameters}
+        paper = PaperParams(**{k: v for k, v in values.items() if k in _PAPER_FIELDS})
+        check = CheckParams(**{k: v for k, v in values.items() if k in _CHECK_FIELDS})
+        return VerifiedPlanner(paper, check, simulation=simulation, name=name)
+
+    return make
 
 
-register_planner("verified", _make_verified)
+#: The registered presets (name -> parameters over the defaults; a user's parameters override
+#: them). Measured in docs/planners.md ("How tall any search here gets").
+VARIANTS: dict[str, dict[str, Any]] = {
+    # the default
+    "verified": {},
+    # a far wider search: three times the random samples, half again the resting poses and
+    # twice their yaws, twice the checks a layer and 16 dead ends; on the benchmark's broken
+    # rocks a median of 5 of 10 stones where the default stacks 3.5 (the tallest robust
+    # towers measured on them), in six times the time, 8 of 10 plans robust where the
+    # default's 10 are; on slabs fewer and less robust than the default
+    "verified-thorough": {
+        "n_samples": 30,
+        "resting_poses": 6,
+        "resting_yaws": 4,
+        "checks": 8,
+        "backtracks": 16,
+    },
+}
+
+for _name, _defaults in VARIANTS.items():
+    register_planner(_name, _factory(_name, _defaults))
 
 #: Every idea of the planner switched off: the paper's candidates and ranking, and the best
 #: candidate whose tower stands as verify builds it is placed.
