@@ -1,4 +1,5 @@
-"""The geometric preprocessing pipeline (paper, section 3.1): one scan in, an objects set out.
+"""The geometric preprocessing pipeline (paper, section 3.1): a scan, or a folder of
+single-object mesh files, in; an objects set out.
 
 Stages, each a function of data in and data out:
 
@@ -6,7 +7,9 @@ Stages, each a function of data in and data out:
 2. :func:`split_scene` turns it into objects: a mesh scene is split into connected components
    and its ground slab or plane dropped; a point cloud is down-sampled, cleaned of outliers,
    its ground plane removed (RANSAC) and clustered; pieces smaller than ``min_size_m`` are
-   dropped and reported;
+   dropped and reported. A folder instead gives one object per file
+   (:mod:`stackplan.geometry.objectfiles`: the file's largest connected component, its id the
+   file's stem, no ground removal). Either way the result is a :class:`PipelineInput`;
 3. :func:`process_object` reconstructs a cluster's closed surface, repairs a mesh, computes
    its mass properties, moves it into its object frame and decomposes it into coarse and fine
    convex parts (cached by a hash of the object's input and the parameters, so an unchanged
@@ -44,6 +47,7 @@ from stackplan.fileio import atomic_directory, atomic_write_bytes, sha256_file
 from stackplan.geometry import pointcloud
 from stackplan.geometry.decompose import DecompositionParams, decompose
 from stackplan.geometry.massprops import MassProperties, close_mesh, principal_frame
+from stackplan.geometry.objectfiles import folder_sha256, list_object_files, read_object_file
 from stackplan.geometry.scanio import Scan, read_scan
 from stackplan.geometry.split import Fragment, ground_component, split_components
 
@@ -205,6 +209,52 @@ class SceneObjects:
 
 
 @dataclass(frozen=True)
+class InputObject:
+    """One object to process, and where it came from.
+
+    Attributes
+    ----------
+    object_id : str
+    item : trimesh.Trimesh or ObjectPoints
+        Scan frame, metres.
+    name : str
+        Named in error messages: the object id, or the file it came from.
+    source : dict
+        ``object.json``'s ``source``: the file read and its SHA-256, kind, units.
+    notes : tuple of str
+        What reading it changed (pieces of its file dropped).
+    """
+
+    object_id: str
+    item: ObjectInput
+    name: str
+    source: dict[str, Any]
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class PipelineInput:
+    """What a scene file or a folder of object files gave the per-object stage.
+
+    Attributes
+    ----------
+    objects : list of InputObject
+    dropped : list of Fragment
+        Pieces that did not become objects.
+    source : dict
+        The manifest's ``source``: the scan or folder, its SHA-256, kind, units.
+    ground : dict or None
+    notes : list of str
+    """
+
+    objects: list[InputObject]
+    dropped: list[Fragment]
+    source: dict[str, Any]
+    ground: dict | None
+    notes: list[str]
+
+
+@dataclass(frozen=True)
 class PreprocessResult:
     """The outcome of :func:`preprocess_scan`.
 
@@ -232,10 +282,10 @@ def _fragment(index: int, reason: str, vertices: np.ndarray) -> Fragment:
     return Fragment(index, reason, extent, centroid, len(vertices))
 
 
-def _check_size(scan: Scan, size: float, what: str, params: PreprocessParams) -> None:
+def _check_size(path: Path, size: float, what: str, params: PreprocessParams) -> None:
     if size > params.max_size_m:
         raise GeometryError(
-            f"{scan.path}: {what} is {size:.4g} m across, larger than max_size_m "
+            f"{path}: {what} is {size:.4g} m across, larger than max_size_m "
             f"{params.max_size_m} m; are --units right (got {params.units!r})?"
         )
 
@@ -260,7 +310,7 @@ def split_mesh_scene(scan: Scan, params: PreprocessParams) -> SceneObjects:
         if size < params.min_size_m:
             dropped.append(_fragment(index, "below size threshold", part.vertices))
             continue
-        _check_size(scan, size, f"object {len(meshes)}", params)
+        _check_size(scan.path, size, f"object {len(meshes)}", params)
         meshes.append(part)
     return SceneObjects(meshes, dropped, "mesh", ground, [])
 
@@ -314,7 +364,7 @@ def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
         if size < params.min_size_m or len(cluster) < 50:
             dropped.append(_fragment(label, "below size threshold", cluster))
             continue
-        _check_size(scan, size, f"object {len(meshes)}", params)
+        _check_size(scan.path, size, f"object {len(meshes)}", params)
         meshes.append(ObjectPoints(cluster, plane))
     return SceneObjects(meshes, dropped, "point-cloud", ground, notes)
 
@@ -331,6 +381,74 @@ def split_scene(scan: Scan, params: PreprocessParams) -> SceneObjects:
             f"{len(found.dropped)} pieces dropped"
         )
     return found
+
+
+def read_scene_input(scan_path: str | os.PathLike[str], params: PreprocessParams) -> PipelineInput:
+    """The objects of one scene file (:func:`read_scan`, then :func:`split_scene`), named
+    ``obj_000``, ``obj_001``, ..."""
+    scan = read_scan(scan_path, units=params.units)
+    found = split_scene(scan, params)
+    source = {
+        "scan": str(scan.path),
+        "scan_sha256": sha256_file(scan.path),
+        "kind": found.kind,
+        "units": params.units,
+    }
+    ids = [f"obj_{index:03d}" for index in range(len(found.meshes))]
+    objects = [
+        InputObject(object_id, item, object_id, source)
+        for object_id, item in zip(ids, found.meshes, strict=True)
+    ]
+    return PipelineInput(objects, found.dropped, source, found.ground, found.notes)
+
+
+def read_folder_input(folder: str | os.PathLike[str], params: PreprocessParams) -> PipelineInput:
+    """One object per mesh file of ``folder`` (see :mod:`stackplan.geometry.objectfiles`): its
+    largest connected component, its id the file's stem, in name order; no ground removal.
+
+    Raises
+    ------
+    InputFileError
+        An empty folder, no mesh file in it, a malformed file (named), two files for one id.
+    GeometryError
+        A file's object smaller than ``min_size_m`` or larger than ``max_size_m``.
+    """
+    folder = Path(folder)
+    files = [read_object_file(path, units=params.units) for path in list_object_files(folder)]
+    objects = []
+    dropped: list[Fragment] = []
+    for item in files:
+        size = float(np.max(item.mesh.extents))
+        if size < params.min_size_m:
+            raise GeometryError(
+                f"{item.path}: the object is {size:.4g} m across, smaller than min_size_m "
+                f"{params.min_size_m} m; are --units right (got {params.units!r})?"
+            )
+        _check_size(item.path, size, "the object", params)
+        notes: tuple[str, ...] = ()
+        if item.dropped:
+            largest = max(piece.size_m for piece in item.dropped)
+            notes = (
+                f"{len(item.dropped)} smaller pieces of the file dropped "
+                f"(largest {100 * largest:.1f} cm across)",
+            )
+        source = {
+            "scan": str(item.path),
+            "scan_sha256": item.sha256,
+            "kind": "mesh",
+            "units": params.units,
+            "folder": str(folder),
+        }
+        objects.append(InputObject(item.object_id, item.mesh, str(item.path), source, notes))
+        dropped.extend(item.dropped)
+    source = {
+        "folder": str(folder),
+        "folder_sha256": folder_sha256({item.path.name: item.sha256 for item in files}),
+        "files": len(files),
+        "kind": "mesh files",
+        "units": params.units,
+    }
+    return PipelineInput(objects, dropped, source, None, [])
 
 
 # ----------------------------------------------------------------------------- one object
@@ -470,8 +588,8 @@ def _load_cached(path: Path) -> ObjectResult | None:
 
 def _compute_packed(job: tuple) -> tuple[str, bytes]:
     """Worker: process one object; returns its id and its packed result (see :func:`_pack`)."""
-    object_id, item, params = job
-    return object_id, _pack(process_object(item, params, name=object_id))
+    object_id, name, item, params = job
+    return object_id, _pack(process_object(item, params, name=name))
 
 
 def default_cache_dir() -> Path:
@@ -482,14 +600,11 @@ def default_cache_dir() -> Path:
 
 def _write_object(
     folder: Path,
-    object_id: str,
+    obj: InputObject,
     result: ObjectResult,
     *,
-    scan: Scan,
-    scan_sha256: str,
     input_sha256: str,
     params: PreprocessParams,
-    source_kind: str,
 ) -> None:
     decomposition = {
         "method": params.decomposition.decomposer,
@@ -499,7 +614,7 @@ def _write_object(
     }
     write_object_folder(
         folder,
-        object_id=object_id,
+        object_id=obj.object_id,
         mesh=result.mesh,
         convex_parts=result.convex_parts,
         fine_parts=result.fine_parts,
@@ -507,15 +622,10 @@ def _write_object(
         friction=params.friction,
         restitution=params.restitution,
         metadata={
-            "source": {
-                "scan": str(scan.path),
-                "scan_sha256": scan_sha256,
-                "kind": source_kind,
-                "units": params.units,
-            },
+            "source": obj.source,
             "input_sha256": input_sha256,
             "decomposition": decomposition,
-            "notes": result.notes,
+            "notes": [*obj.notes, *result.notes],
             "stackplan_version": __version__,
         },
     )
@@ -531,12 +641,15 @@ def preprocess_scan(
     overwrite: bool = False,
     progress: PreprocessProgress | None = None,
 ) -> PreprocessResult:
-    """Preprocess one scan into an objects set at ``out_dir``.
+    """Preprocess one scan, or a folder of single-object files, into an objects set at
+    ``out_dir``.
 
     Parameters
     ----------
     scan_path : path-like
-        ``.obj`` (mesh or vertices only), ``.ply`` or ``.stl``.
+        A scene file: ``.obj`` (mesh or vertices only), ``.ply`` or ``.stl``
+        (:func:`read_scene_input`); or a folder of such mesh files, one object each
+        (:func:`read_folder_input`).
     out_dir : path-like
         The objects set's folder; replaced as a whole when the run succeeds.
     params : PreprocessParams
@@ -558,51 +671,90 @@ def preprocess_scan(
     Raises
     ------
     InputFileError, GeometryError, ParameterError
-        One-line messages naming the scan and the problem.
+        One-line messages naming the scan (or the folder's file) and the problem.
     """
     scan_path, out_dir = Path(scan_path), Path(out_dir)
     if out_dir.exists() and any(out_dir.iterdir()) and not overwrite:
         raise ParameterError(f"{out_dir}: exists and is not empty; pass --overwrite to replace it")
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "objects"
 
     def report(stage: str, done: int, total: int, object_id: str | None = None) -> None:
         if progress is not None:
             progress(PreprocessEvent(stage, done, total, object_id))
 
-    scan = read_scan(scan_path, units=params.units)
-    scan_sha256 = sha256_file(scan_path)
+    if scan_path.is_dir():
+        found = read_folder_input(scan_path, params)
+    else:
+        found = read_scene_input(scan_path, params)
     report("read", 1, 1)
-    found = split_scene(scan, params)
     report("split", 1, 1)
     for fragment in found.dropped:
         log.info(
             "%s: dropped piece %d (%s, %.3g m)",
-            scan_path,
+            fragment.source or scan_path,
             fragment.index,
             fragment.reason,
             fragment.size_m,
         )
-    ids = [f"obj_{index:03d}" for index in range(len(found.meshes))]
-    hashes = [object_hash(mesh, params) for mesh in found.meshes]
-    jobs = [(object_id, item, params) for object_id, item in zip(ids, found.meshes, strict=True)]
-    total = len(jobs)
-    if not workers:
-        workers = os.cpu_count() or 1
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "objects"
+    results, reused = _process_objects(
+        found.objects, params, workers=workers, cache=cache, report=report
+    )
+    ids = [obj.object_id for obj in found.objects]
+    with atomic_directory(out_dir) as tmp:
+        for obj in found.objects:
+            digest, result = results[obj.object_id]
+            _write_object(tmp / obj.object_id, obj, result, input_sha256=digest, params=params)
+        write_manifest(
+            tmp,
+            ids,
+            metadata={
+                "source": found.source,
+                "parameters": params.to_dict(),
+                "ground": found.ground,
+                "dropped": [fragment.to_dict() for fragment in found.dropped],
+                "notes": found.notes,
+                "stackplan_version": __version__,
+                "libraries": library_versions(),
+            },
+        )
+    report("write", 1, 1)
+    return PreprocessResult(load_object_set(out_dir), tuple(found.dropped), reused)
+
+
+def _process_objects(
+    objects: Sequence[InputObject],
+    params: PreprocessParams,
+    *,
+    workers: int | None,
+    cache: Path,
+    report: Callable[..., None],
+) -> tuple[dict[str, tuple[str, ObjectResult]], tuple[str, ...]]:
+    """:func:`process_object` on every object not in the cache, in ``workers`` processes.
+
+    Returns each object's input hash and result by id, and the ids taken from the cache.
+    """
+    digests = {obj.object_id: object_hash(obj.item, params) for obj in objects}
+    total = len(objects)
     results: dict[str, ObjectResult] = {}
-    for object_id, digest in zip(ids, hashes, strict=True):
-        cached = _load_cached(cache / f"{digest}.npz")
+    for obj in objects:
+        cached = _load_cached(cache / f"{digests[obj.object_id]}.npz")
         if cached is not None:
-            results[object_id] = cached
-    reused = [object_id for object_id in ids if object_id in results]
-    todo = [job for job in jobs if job[0] not in results]
+            results[obj.object_id] = cached
+    reused = tuple(obj.object_id for obj in objects if obj.object_id in results)
+    todo = [
+        (obj.object_id, obj.name, obj.item, params)
+        for obj in objects
+        if obj.object_id not in results
+    ]
     report("objects", len(results), total)
-    digests = dict(zip(ids, hashes, strict=True))
 
     def finish(object_id: str, packed: bytes) -> None:
         atomic_write_bytes(cache / f"{digests[object_id]}.npz", packed)
         results[object_id] = _unpack(packed)
         report("objects", len(results), total, object_id)
 
+    if not workers:
+        workers = os.cpu_count() or 1
     if current_process().daemon:
         workers = 1  # a daemonic worker (e.g. of a multiprocessing.Pool) may not have children
     if workers <= 1 or len(todo) <= 1:
@@ -620,38 +772,7 @@ def preprocess_scan(
                 finish(*future.result())
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
-    with atomic_directory(out_dir) as tmp:
-        for object_id, digest in zip(ids, hashes, strict=True):
-            _write_object(
-                tmp / object_id,
-                object_id,
-                results[object_id],
-                scan=scan,
-                scan_sha256=scan_sha256,
-                input_sha256=digest,
-                params=params,
-                source_kind=found.kind,
-            )
-        write_manifest(
-            tmp,
-            ids,
-            metadata={
-                "source": {
-                    "scan": str(scan_path),
-                    "scan_sha256": scan_sha256,
-                    "kind": found.kind,
-                    "units": params.units,
-                },
-                "parameters": params.to_dict(),
-                "ground": found.ground,
-                "dropped": [fragment.to_dict() for fragment in found.dropped],
-                "notes": found.notes,
-                "stackplan_version": __version__,
-                "libraries": library_versions(),
-            },
-        )
-    report("write", 1, 1)
-    return PreprocessResult(load_object_set(out_dir), tuple(found.dropped), tuple(reused))
+    return {key: (digests[key], results[key]) for key in digests}, reused
 
 
 # ----------------------------------------------------------------------------- the demo
@@ -706,8 +827,10 @@ def demo_objects(
 
 __all__: Sequence[str] = (
     "DEMO_SCENE",
+    "InputObject",
     "ObjectPoints",
     "ObjectResult",
+    "PipelineInput",
     "PreprocessEvent",
     "PreprocessParams",
     "PreprocessResult",
@@ -719,5 +842,7 @@ __all__: Sequence[str] = (
     "object_hash",
     "preprocess_scan",
     "process_object",
+    "read_folder_input",
+    "read_scene_input",
     "split_scene",
 )

@@ -223,3 +223,105 @@ def test_installed_command_runs(tmp_path):
     assert run.returncode == 2
     assert run.stderr.strip().splitlines()[-1].startswith("stackplan: error:")
     assert "Traceback" not in run.stderr
+
+
+# ----------------------------------------------------------------------------- folders
+
+
+def _folder(path, files):
+    """A folder of files: name -> text, or a mesh (written as OBJ)."""
+    path.mkdir()
+    for name, content in files.items():
+        if isinstance(content, trimesh.Trimesh):
+            content = obj_text(content.vertices, content.faces)
+        (path / name).write_text(content)
+    return path
+
+
+def test_a_folder_of_stones_in_cm(tmp_path, capsys):
+    chipped = trimesh.util.concatenate([_box(8.0), _box(1.5, (20, 0, 0))])
+    folder = _folder(
+        tmp_path / "stones", {"s2.obj": _box(6.0), "s1.obj": chipped, "LICENSE": "MIT\n"}
+    )
+    code, out, err = _run(
+        capsys,
+        "preprocess",
+        folder,
+        "--units",
+        "cm",
+        "--out",
+        tmp_path / "o",
+        "--cache",
+        tmp_path / "c",
+        *FAST,
+    )
+    assert code == 0, err
+    assert f"2 objects from {folder}" in out
+    assert "  s1: 1.357 kg, 8.0 x 8.0 x 8.0 cm" in out and "  s2: 0.572 kg" in out
+    assert "dropped: 1 pieces besides the largest component of their file (largest 1.5 cm" in out
+    objects = load_object_set(tmp_path / "o")
+    assert objects.ids == ("s1", "s2")
+    assert objects.manifest["source"]["folder"] == str(folder)
+
+
+def _bad_folders():
+    """case -> (files, the file named or "" for the folder, the problem)."""
+    good = _box(10.0)
+    flat = trimesh.Trimesh([[0, 0, 0], [9, 0, 0], [9, 9, 0], [0, 9, 0]], [[0, 1, 2], [0, 2, 3]])
+    return {
+        "empty folder": ({}, "", "the folder is empty"),
+        "no mesh file": (
+            {"README.md": "stones\n", "x.txt": "1"},
+            "",
+            "no .obj, .ply or .stl files in the folder (2 other entries)",
+        ),
+        "malformed file": (
+            {"a.obj": good, "b.obj": "v 1 2\n"},
+            "b.obj",
+            "line 1: a vertex needs three numbers",
+        ),
+        "empty file": ({"a.obj": good, "b.obj": ""}, "b.obj", "the scan file is empty"),
+        "points only": ({"a.obj": obj_text(good.vertices)}, "a.obj", "holds points but no faces"),
+        "zero volume": ({"a.obj": good, "flat.obj": flat}, "flat.obj", "zero volume"),
+        "two files one id": (
+            {"a.obj": good, "a.ply": good},
+            "",
+            "a.obj and a.ply would both be object 'a'",
+        ),
+        "bad id": ({"my stone.obj": good}, "my stone.obj", "'my stone' cannot name an object"),
+        "below min size": (
+            {"a.obj": good, "pebble.obj": _box(1.0)},
+            "pebble.obj",
+            "the object is 0.01 m across, smaller than min_size_m 0.02 m",
+        ),
+        "cm read as m": (
+            {"a.obj": _box(2000.0)},
+            "a.obj",
+            "the object is 20 m across, larger than max_size_m 5.0 m",
+        ),
+    }
+
+
+@pytest.mark.parametrize("case", list(_bad_folders()))
+def test_a_bad_folder_gives_one_line_error_naming_the_file(tmp_path, capsys, case):
+    files, where, problem = _bad_folders()[case]
+    folder = _folder(tmp_path / case.replace(" ", "_"), files)
+    code, _, err = _run(
+        capsys,
+        "preprocess",
+        folder,
+        "--units",
+        "cm",
+        "--out",
+        tmp_path / "out",
+        "--cache",
+        tmp_path / "c",
+        *FAST,
+    )
+    assert code == 2
+    lines = [line for line in err.splitlines() if line.startswith("stackplan: error:")]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"stackplan: error: {folder / where if where else folder}: ")
+    assert problem in lines[0]
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists(), "a failed run leaves no output"

@@ -1,9 +1,12 @@
 """The whole pipeline: primitives with analytic answers, generated rocks as meshes and as
-point clouds, URDFs loaded back into pybullet, the cache and atomic output."""
+point clouds, folders of single-object files, URDFs loaded back into pybullet, the cache and
+atomic output."""
 
 from __future__ import annotations
 
 import json
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +14,11 @@ import trimesh
 
 from stackplan.assets import load_object_set
 from stackplan.errors import GeometryError
+from stackplan.fileio import sha256_file
 from stackplan.geometry.decompose import DecompositionParams
+from stackplan.geometry.objectfiles import NOT_LARGEST
 from stackplan.geometry.rocks import SceneParams, make_scene, scene_file_bytes
-from stackplan.geometry.scanio import obj_text
+from stackplan.geometry.scanio import obj_text, ply_bytes
 from stackplan.physics import World
 from stackplan.preprocess import PreprocessParams, preprocess_scan
 
@@ -222,3 +227,98 @@ def test_rock_set_fixture_is_five_small_loadable_rocks(rock_set):
     with World() as world:
         bodies = [world.add(obj, definition="full") for obj in rock_set]
         assert len(bodies) == 5
+
+
+# ----------------------------------------------------------------------------- folders
+
+
+def _cm(mesh, at):
+    """A copy of ``mesh`` (centimetres) moved to ``at``."""
+    moved = mesh.copy()
+    moved.apply_translation(at)
+    return moved
+
+
+@pytest.fixture(scope="module")
+def stone_folder(tmp_path_factory):
+    """A folder as datasets ship one: one object per file, in cm, in three formats, with a
+    README and a sub-folder beside them. ``b_box`` holds a stray chip; ``c_slab`` is a flat
+    slab under a small box, which a scene would split into ground and one object."""
+    root = tmp_path_factory.mktemp("stones")
+    folder = root / "stones"
+    (folder / "extra").mkdir(parents=True)
+    (folder / "README.md").write_text("ten stones\n")
+    (folder / "extra" / "z_other.obj").write_text(obj_text(*_box_arrays(5.0)))
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=3.0)
+    _cm(sphere, [40, 10, 3]).export(folder / "a_sphere.stl")
+    box = trimesh.creation.box([10.0, 6.0, 4.0])
+    chip = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+    with_chip = trimesh.util.concatenate([_cm(box, [0, 0, 2]), _cm(chip, [20, 0, 1])])
+    (folder / "b_box.obj").write_text(obj_text(with_chip.vertices, with_chip.faces))
+    slab = trimesh.creation.box([30.0, 30.0, 1.0])
+    on_top = trimesh.creation.box([5.0, 5.0, 5.0])
+    scene = trimesh.util.concatenate([_cm(slab, [0, 0, 0.5]), _cm(on_top, [0, 0, 3.5])])
+    (folder / "c_slab.ply").write_bytes(ply_bytes(scene.vertices, scene.faces))
+    params = PreprocessParams(units="cm", decomposition=CHEAP.decomposition)
+    result = preprocess_scan(folder, root / "out", params, workers=1, cache_dir=root / "cache")
+    volumes = {"a_sphere": sphere.volume, "b_box": 240.0, "c_slab": 900.0}
+    return result, folder, {k: v * 1e-6 for k, v in volumes.items()}, params
+
+
+def _box_arrays(size):
+    box = trimesh.creation.box([size] * 3)
+    return box.vertices, box.faces
+
+
+def test_a_folder_gives_one_object_per_file_named_by_its_stem(stone_folder):
+    result, folder, volumes, _ = stone_folder
+    objects = result.objects
+    assert objects.ids == ("a_sphere", "b_box", "c_slab")  # README and sub-folder skipped
+    for obj in objects:
+        assert obj.volume_m3 == pytest.approx(volumes[obj.id], rel=1e-6)
+        assert obj.mass_kg == pytest.approx(volumes[obj.id] * DENSITY, rel=1e-6)
+        source = obj.metadata["source"]
+        path = next(folder.glob(f"{obj.id}.*"))
+        assert source["scan"] == str(path) and source["scan_sha256"] == sha256_file(path)
+        assert source["units"] == "cm" and source["folder"] == str(folder)
+    # no ground removal: the slab is the file's object, the box on it a dropped piece
+    assert sorted(objects.get("c_slab").extents_m) == pytest.approx([0.01, 0.3, 0.3])
+    manifest = objects.manifest
+    assert manifest["source"]["folder"] == str(folder) and manifest["source"]["files"] == 3
+    assert manifest["ground"] is None
+
+
+def test_the_smaller_pieces_of_a_file_are_dropped_and_listed(stone_folder):
+    result, folder, _, _ = stone_folder
+    dropped = {Path(f.source).name: f for f in result.dropped}
+    assert sorted(dropped) == ["b_box.obj", "c_slab.ply"]
+    assert dropped["b_box.obj"].size_m == pytest.approx(0.02, rel=0.01)
+    assert dropped["c_slab.ply"].size_m == pytest.approx(0.05)
+    listed = result.objects.manifest["dropped"]
+    assert [(d["source"], d["reason"]) for d in listed] == [
+        (str(folder / "b_box.obj"), NOT_LARGEST),
+        (str(folder / "c_slab.ply"), NOT_LARGEST),
+    ]
+    notes = result.objects.get("b_box").metadata["notes"]
+    assert notes[0] == "1 smaller pieces of the file dropped (largest 2.0 cm across)"
+    assert result.objects.get("a_sphere").metadata["notes"] == []
+
+
+def test_a_folder_is_cached_per_file_and_hashed_by_content(stone_folder, tmp_path):
+    result, folder, _, params = stone_folder
+    cache = result.root.parent / "cache"
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    again = preprocess_scan(copy, tmp_path / "out", params, workers=1, cache_dir=cache)
+    assert again.reused == ("a_sphere", "b_box", "c_slab")
+    same = again.objects.manifest["source"]["folder_sha256"]
+    assert same == result.objects.manifest["source"]["folder_sha256"]
+    # a changed file is processed again, the others are not; the folder's hash changes
+    bigger = trimesh.creation.box([12.0, 6.0, 4.0])
+    (copy / "b_box.obj").write_text(obj_text(bigger.vertices, bigger.faces))
+    third = preprocess_scan(
+        copy, tmp_path / "out", params, workers=1, cache_dir=cache, overwrite=True
+    )
+    assert third.reused == ("a_sphere", "c_slab")
+    assert third.objects.get("b_box").volume_m3 == pytest.approx(288e-6)
+    assert third.objects.manifest["source"]["folder_sha256"] != same

@@ -1,4 +1,5 @@
-"""``stackplan preprocess SCAN --out DIR``: a scan in, simulation-ready objects out."""
+"""``stackplan preprocess SCAN --out DIR``: a scan (or a folder of single-object files) in,
+simulation-ready objects out."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from tqdm import tqdm
 
 from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.geometry.decompose import DecompositionParams
+from stackplan.geometry.objectfiles import NOT_LARGEST
 from stackplan.preprocess import (
     PreprocessEvent,
     PreprocessParams,
@@ -19,6 +21,10 @@ from stackplan.preprocess import (
 )
 
 _NESTED = ("decomposition", "reconstruction")
+_REASON_TEXT = {
+    "below size threshold": "below the size threshold",
+    NOT_LARGEST: "besides the largest component of their file",
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,13 +33,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="turn a scan into simulation-ready objects",
         description=(
             "Read a scene scan (.obj mesh or vertices only, .ply, .stl), split it into objects "
-            "(reconstructing surfaces from a point cloud), compute mass properties, decompose "
+            "(reconstructing surfaces from a point cloud), or read a folder of mesh files, one "
+            "object each (its largest connected component, named by the file's stem, no "
+            "ground removal); compute mass properties, decompose "
             "each object into convex parts and write an objects set: per object a folder with "
             "the full mesh, convex parts, convex.urdf, full.urdf and object.json, and a "
             "manifest objects.json."
         ),
     )
-    parser.add_argument("scan", type=Path, help="scene file (.obj, .ply or .stl)")
+    parser.add_argument(
+        "scan", type=Path, help="scene file (.obj, .ply or .stl), or a folder of one-object files"
+    )
     parser.add_argument("--out", type=Path, required=True, help="objects set folder to write")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing DIR")
     parser.add_argument(
@@ -90,11 +100,12 @@ def run(args: argparse.Namespace) -> int:
     for fragment in result.dropped:
         if fragment.reason == "ground":
             print(f"  dropped: ground ({fragment.points} points, {fragment.size_m:.2f} m)")
-    small = [f for f in result.dropped if f.reason != "ground"]
-    if small:
-        largest = max(f.size_m for f in small)
+    reasons = sorted({f.reason for f in result.dropped} - {"ground"})
+    for reason in reasons:
+        pieces = [f for f in result.dropped if f.reason == reason]
+        largest = max(f.size_m for f in pieces)
         print(
-            f"  dropped: {len(small)} pieces below the size threshold "
+            f"  dropped: {len(pieces)} pieces {_REASON_TEXT.get(reason, f'({reason})')} "
             f"(largest {100 * largest:.1f} cm; listed in objects.json)"
         )
     if result.reused:

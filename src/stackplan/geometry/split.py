@@ -23,6 +23,8 @@ class Fragment:
     centroid_m : (3,) float
     points : int
         Vertices (mesh) or points (cloud) it held.
+    source : str or None
+        The file it came from, where a set is read from several files.
     """
 
     index: int
@@ -30,15 +32,19 @@ class Fragment:
     size_m: float
     centroid_m: np.ndarray
     points: int
+    source: str | None = None
 
     def to_dict(self) -> dict:
-        return {
+        data = {
             "index": self.index,
             "reason": self.reason,
             "size_m": self.size_m,
             "centroid_m": np.round(self.centroid_m, 6).tolist(),
             "points": self.points,
         }
+        if self.source is not None:
+            data["source"] = self.source
+        return data
 
 
 def split_components(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh]:
