@@ -20,6 +20,7 @@ import sys
 import tempfile
 import threading
 import time
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,10 @@ from stackplan.geometry.massprops import principal_frame
 from stackplan.geometry.rocks import SceneParams, scene_file_bytes
 from stackplan.geometry.scanio import read_scan
 from stackplan.geometry.split import ground_component, split_components
-from stackplan.preprocess import PreprocessParams, demo_scene_path, preprocess_scan
+from stackplan.preprocess import PreprocessParams, preprocess_scan
+
+#: The synthetic rock scene shipped for this benchmark (see src/stackplan/data/README.md).
+DEMO_ROCKS = Path(str(resources.files("stackplan") / "data" / "demo_rocks.obj"))
 
 DECOMPOSERS = {
     "coacd t=0.03 (full default)": DecompositionParams(decomposer="coacd"),
@@ -79,7 +83,7 @@ class VolumeProbe:
 
 
 def demo_rocks() -> list[trimesh.Trimesh]:
-    scan = read_scan(demo_scene_path())
+    scan = read_scan(DEMO_ROCKS)
     parts = split_components(scan.mesh())
     ground = ground_component(parts)
     rocks = [p for i, p in enumerate(parts) if i != ground]

@@ -17,7 +17,7 @@ Stages, each a function of data in and data out:
 4. :func:`preprocess_scan` runs 3 on all cores, writes every object folder and the manifest into
    a temporary folder and moves it into place only when all is done.
 
-:func:`demo_objects` preprocesses the scene shipped with the package into a cache folder.
+:func:`demo_objects` preprocesses the real stones shipped with the package into a cache folder.
 """
 
 from __future__ import annotations
@@ -53,8 +53,9 @@ from stackplan.geometry.split import Fragment, ground_component, split_component
 
 log = logging.getLogger(__name__)
 
-#: The demo scene shipped with the package (``stackplan rocks`` output, see data/README.md).
-DEMO_SCENE = "demo_rocks.obj"
+#: The demo stones shipped with the package: a folder of real scanned stones, in centimetres
+#: (see data/stones/README.md).
+DEMO_STONES = "stones"
 
 
 @dataclass(frozen=True)
@@ -778,14 +779,14 @@ def _process_objects(
 # ----------------------------------------------------------------------------- the demo
 
 
-def demo_scene_path() -> Path:
-    """The demo scene shipped with the package."""
-    return Path(str(resources.files("stackplan") / "data" / DEMO_SCENE))
+def demo_stones_path() -> Path:
+    """The folder of demo stones shipped with the package (one ``.obj`` per stone, cm)."""
+    return Path(str(resources.files("stackplan") / "data" / DEMO_STONES))
 
 
 def demo_params() -> PreprocessParams:
-    """The parameters :func:`demo_objects` uses (the defaults)."""
-    return PreprocessParams()
+    """The parameters :func:`demo_objects` uses (the defaults, in centimetres)."""
+    return PreprocessParams(units="cm")
 
 
 def demo_objects(
@@ -794,16 +795,17 @@ def demo_objects(
     progress: PreprocessProgress | None = None,
     workers: int | None = None,
 ) -> Path:
-    """Preprocess the shipped demo scene once and return its objects-set folder.
+    """Preprocess the shipped demo stones once and return their objects-set folder.
 
     The set lives under ``cache_dir`` (default :func:`default_cache_dir`) in a folder named by
-    the scene's hash and the parameters' hash, so a second call returns at once.
+    the hash of the stones' files and of the parameters, so a second call returns at once.
     """
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    scene = demo_scene_path()
+    folder = demo_stones_path()
     params = demo_params()
+    content = folder_sha256({path.name: sha256_file(path) for path in list_object_files(folder)})
     key = hashlib.sha256(
-        (sha256_file(scene) + json.dumps(params.to_dict(), sort_keys=True)).encode()
+        (content + json.dumps(params.to_dict(), sort_keys=True)).encode()
     ).hexdigest()[:16]
     out = root / "demo" / key
     if (out / "objects.json").is_file():
@@ -814,7 +816,7 @@ def demo_objects(
             log.warning("%s: damaged demo cache (%s); rebuilding", out, exc)
             shutil.rmtree(out, ignore_errors=True)
     preprocess_scan(
-        scene,
+        folder,
         out,
         params,
         workers=workers,
@@ -826,7 +828,7 @@ def demo_objects(
 
 
 __all__: Sequence[str] = (
-    "DEMO_SCENE",
+    "DEMO_STONES",
     "InputObject",
     "ObjectPoints",
     "ObjectResult",
@@ -838,7 +840,7 @@ __all__: Sequence[str] = (
     "SceneObjects",
     "default_cache_dir",
     "demo_objects",
-    "demo_scene_path",
+    "demo_stones_path",
     "object_hash",
     "preprocess_scan",
     "process_object",

@@ -1,4 +1,4 @@
-"""``stackplan demo`` on a tiny stand-in for the demo rocks (the real run takes minutes)."""
+"""``stackplan demo`` on a tiny stand-in for the demo stones (the real run takes minutes)."""
 
 import json
 
@@ -13,7 +13,7 @@ from stackplan.planning.planfile import load_plan
 
 @pytest.fixture
 def quick_demo(monkeypatch, make_set):
-    """Two boxes instead of the demo rocks, and the default planner with 2 samples per object."""
+    """Two boxes instead of the demo stones, and the default planner with 2 samples per object."""
     import trimesh
 
     objects = make_set({f"box{i}": trimesh.creation.box([0.1, 0.08, 0.05]) for i in range(2)})

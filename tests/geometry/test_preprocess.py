@@ -322,3 +322,43 @@ def test_a_folder_is_cached_per_file_and_hashed_by_content(stone_folder, tmp_pat
     assert third.reused == ("a_sphere", "c_slab")
     assert third.objects.get("b_box").volume_m3 == pytest.approx(288e-6)
     assert third.objects.manifest["source"]["folder_sha256"] != same
+
+
+def test_demo_objects_preprocess_a_folder_once_keyed_by_its_content(monkeypatch, tmp_path):
+    import stackplan.preprocess as pre
+
+    folder = tmp_path / "stones"
+    folder.mkdir()
+    for name, size in (("s1", 6.0), ("s2", 8.0)):
+        (folder / f"{name}.obj").write_text(obj_text(*_box_arrays(size)))
+    monkeypatch.setattr(pre, "demo_stones_path", lambda: folder)
+    monkeypatch.setattr(
+        pre, "demo_params", lambda: PreprocessParams(units="cm", decomposition=CHEAP.decomposition)
+    )
+    first = pre.demo_objects(tmp_path / "cache", workers=1)
+    assert load_object_set(first).ids == ("s1", "s2")
+    assert first.parent == tmp_path / "cache" / "demo"
+
+    def no_second_run(*args, **kwargs):
+        raise AssertionError("the demo set was preprocessed again")
+
+    monkeypatch.setattr(pre, "preprocess_scan", no_second_run)
+    assert pre.demo_objects(tmp_path / "cache", workers=1) == first
+    (folder / "s3.obj").write_text(obj_text(*_box_arrays(7.0)))
+    with pytest.raises(AssertionError, match="preprocessed again"):
+        pre.demo_objects(tmp_path / "cache", workers=1)
+
+
+def test_the_shipped_demo_stones_are_ten_real_stones_in_centimetres():
+    from stackplan.preprocess import demo_params, demo_stones_path, read_folder_input
+
+    folder = demo_stones_path()
+    assert (folder / "LICENSE-StonePacking-3D").is_file()
+    readme = (folder / "README.md").read_text()
+    assert "Qianqing Wang" in readme and "329 (2025) 119695" in readme
+    found = read_folder_input(folder, demo_params())
+    assert len(found.objects) == 10 and found.dropped == []
+    sizes = [float(np.max(o.item.extents)) for o in found.objects]
+    volumes = [o.item.volume for o in found.objects]
+    assert 0.12 < min(sizes) and max(sizes) < 0.4  # 14 to 35 cm: read in cm, not m
+    assert max(volumes) > 10 * min(volumes)  # a spread of sizes

@@ -1,6 +1,6 @@
-"""``stackplan demo [--out DIR]``: the whole job on the built-in demo rocks.
+"""``stackplan demo [--out DIR]``: the whole job on the built-in demo stones.
 
-Preprocess the shipped scene (cached), plan a tower with the default planner, verify it in
+Preprocess the shipped real stones (cached), plan a tower with the default planner, verify it in
 physics, render it and export it, then print a summary table. Everything the demo writes
 appears in ``DIR`` at once when it finishes (a failed or interrupted run leaves ``DIR`` as it
 was). ``DIR`` is replaced only if it is empty or a previous demo's output.
@@ -53,12 +53,12 @@ T = TypeVar("T")
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "demo",
-        help="run the whole job on the built-in demo rocks",
+        help="run the whole job on the built-in demo stones",
         description=(
-            "Preprocess the demo rocks shipped with stackplan (cached after the first run), "
-            f"plan a tower with the default planner ({DEFAULT_PLANNER}), verify it in physics, "
-            "render it (PNG and build GIF), export it (glTF) and print a summary. The outputs "
-            "appear in --out when everything is done."
+            "Preprocess the 10 real scanned stones shipped with stackplan (cached after the "
+            f"first run), plan a tower with the default planner ({DEFAULT_PLANNER}), verify it "
+            "in physics, render it (PNG and build GIF), export it (glTF) and print a summary. "
+            "The outputs appear in --out when everything is done."
         ),
     )
     parser.add_argument(
@@ -115,7 +115,7 @@ def summary_lines(data: dict[str, Any], stages: list[tuple[str, float, str]]) ->
     objects = ", ".join(tower["objects"]) or "none"
     lines = [
         "",
-        f"stackplan demo: {data['objects_considered']} demo rocks, planner {data['planner']}, "
+        f"stackplan demo: {data['objects_considered']} demo stones, planner {data['planner']}, "
         f"seed {data['seed']}",
         f"  objects in the tower : {tower['count']} ({objects})",
         f"  height               : {tower['height_m']:.3f} m",

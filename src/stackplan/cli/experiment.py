@@ -216,7 +216,7 @@ def _dry_run(config: SweepConfig, results_path: Path) -> int:
     tasks = plan_runs(config, object_set)
     records = read_results(results_path) if results_path.is_file() else []
     finished = finished_runs(tasks, records, results_path)
-    objects = "demo rocks" if config.objects == DEMO_OBJECTS else config.objects
+    objects = "demo stones" if config.objects == DEMO_OBJECTS else config.objects
     print(
         f"{config.name}: {len(tasks)} runs on {objects} ({len(object_set)} objects), "
         f"{len(finished)} already in {results_path}"

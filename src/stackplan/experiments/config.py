@@ -44,7 +44,7 @@ from stackplan.errors import ConfigError, ParameterError
 from stackplan.physics.world import SimParams
 from stackplan.planning.registry import DEFAULT_PLANNER
 
-#: ``objects = "demo"`` selects the built-in demo rocks (preprocessed on first use, cached).
+#: ``objects = "demo"`` selects the built-in demo stones (preprocessed on first use, cached).
 DEMO_OBJECTS = "demo"
 
 #: The grid axis (or sweep key) that sets how many objects each run draws.

@@ -144,7 +144,7 @@ SweepProgressCallback = Callable[[SweepProgress], None]
 
 
 def resolve_objects(config: SweepConfig) -> ObjectSet:
-    """Load the sweep's objects set (``"demo"``: the built-in demo rocks, preprocessed once)."""
+    """Load the sweep's objects set (``"demo"``: the built-in demo stones, preprocessed once)."""
     if config.objects == DEMO_OBJECTS:
         from stackplan.preprocess import demo_objects
 
