@@ -67,7 +67,9 @@ def main() -> int:
     print(header)
     wall = time.perf_counter()
     for seed in range(args.runs):
-        plan = run_planner(object_set, parameters=parameters, seed=seed, n_objects=n_objects)
+        plan = run_planner(
+            object_set, planner="greedy", parameters=parameters, seed=seed, n_objects=n_objects
+        )
         objects = resolve_plan_objects(plan, object_set)
         nominal = verify_plan(plan, objects, VerifyParams())
         rate = None

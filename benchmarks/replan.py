@@ -2,15 +2,14 @@
 the sweep did, and print a table against the recorded runs: what a parameter does on the
 benchmark's own draws (objects and seeds), without running the whole benchmark.
 
-    python benchmarks/replan.py WORK/flat10.jsonl --objects WORK/slabs20 --planner verified \
+    python benchmarks/replan.py WORK/NAME.jsonl --objects OBJECTS_DIR --planner contact \
         [--param KEY=VALUE ...] [--repeats 0,1,2] [--workers 2] [--trials 10] [--out FILE]
 
 Each run is planned with the recorded run's planner, its recorded parameters updated by the
 ``--param`` given, its seed and its objects (``stackplan plan DIR --ids IDS --seed SEED``),
 and verified with its verify seed at 2 mm / 2 degrees with ``--trials`` noisy builds (the
 benchmark's settings). The table says whether each plan has exactly the recorded plan file's
-steps. ``--out`` writes one JSON line per run (atomically). The development
-sweeps of docs/planners.md that name this script come from it.
+steps. ``--out`` writes one JSON line per run (atomically).
 """
 
 from __future__ import annotations

@@ -1,14 +1,14 @@
-"""How much the rest exit of the ``verified`` planner's noisy builds saves, and how often it
-changes a verdict: every partial tower of the given plans is built ``--builds`` times with
-placement errors, once with verify's full settling times and once moving on at rest, with the
-same errors both ways.
+"""How much the rest exit of noisy builds (``rest_speed_mm_s`` of
+:func:`stackplan.verify.build_stands`, which the ``contact`` planner's checks use) saves, and how
+often it changes a verdict: every partial tower of the given plans is built ``--builds`` times
+with placement errors, once with verify's full settling times and once moving on at rest, with
+the same errors both ways.
 
     python benchmarks/rest_exit.py OBJECTS_DIR PLAN.json [PLAN.json ...] [--builds 3]
         [--noise 2.5] [--rest-speed 1.0] [--seed 0]
 
-It prints one table row per plans folder (the folder the plan files lie in) and a total. The
-figures quoted in docs/planners.md came from the plans of ``benchmarks/planners_bench.py``
-(``WORK/planners10.plans/{verified,greedy-30,stable}/*/*.json``).
+It prints one table row per plans folder (the folder the plan files lie in: a sweep's
+``PLANS/LABEL/CELL/``) and a total.
 """
 
 from __future__ import annotations

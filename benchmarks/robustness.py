@@ -3,13 +3,12 @@
     python benchmarks/robustness.py PLAN_OR_FOLDER [PLAN_OR_FOLDER ...] [--trials 40]
         [--noise-mm 2] [--noise-deg 2] [--seed 7] [--workers 2] [--robust-count]
 
-Each plan file (a folder is searched for them: the benchmark's ``WORK/flat10.plans/verified``,
-say) is verified as ``stackplan verify PLAN --noise-mm 2 --noise-deg 2 --trials 40 --seed 7``
-verifies it, the same builds with the same errors, and one Markdown table is printed: per plan
-the objects, whether the nominal build stands and in how many of the noisy builds the tower
+Each plan file (a folder is searched for them: a sweep's ``PLANS/contact`` folder, say) is
+verified as ``stackplan verify PLAN --noise-mm 2 --noise-deg 2 --trials 40 --seed 7`` verifies
+it, the same builds with the same errors, and one Markdown table is printed: per plan the
+objects, whether the nominal build stands and in how many of the noisy builds the tower
 stands; then the mean standing rate and how many plans stand in at least 90 %. Ten builds per
-plan (the benchmark's) decide "at least 90 %" with a wide margin of chance; the 40-build
-figures of docs/planners.md ("Flat stones") come from this script.
+plan (a sweep's) decide "at least 90 %" with a wide margin of chance; 40 decide it closer.
 
 With ``--robust-count`` each plan's bottom objects are judged too: the robust count is the
 most objects of a plan, counted from the ground, whose tower stands nominally and in at least
@@ -24,18 +23,29 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from stackplan.errors import StackplanError
 from stackplan.planning.planfile import load_plan, load_plan_objects
 from stackplan.verify import VerifyParams, verify_plan
-from top_tilts import plan_files
 
 ROBUST = 0.9
+
+
+def plan_files(paths: list[Path]) -> list[Path]:
+    """The plan files named, and those under the folders named (sorted)."""
+    found: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            found += sorted(path.rglob("*.json"))
+        elif path.is_file():
+            found.append(path)
+        else:
+            raise StackplanError(f"{path}: no such plan file or folder")
+    if not found:
+        raise StackplanError(f"{', '.join(map(str, paths))}: no plan files")
+    return found
 
 
 def judge(

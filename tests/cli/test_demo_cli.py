@@ -12,8 +12,8 @@ from stackplan.planning.planfile import load_plan
 
 
 @pytest.fixture
-def quick_demo(monkeypatch, make_set):
-    """Two boxes instead of the demo stones, and the default planner with 2 samples per object."""
+def quick_demo(monkeypatch, make_set, quick_contact):
+    """Two boxes instead of the demo stones, and the default planner with a small search."""
     import trimesh
 
     objects = make_set({f"box{i}": trimesh.creation.box([0.1, 0.08, 0.05]) for i in range(2)})
@@ -25,7 +25,7 @@ def quick_demo(monkeypatch, make_set):
 
     def quick_planner(object_set, **kwargs):
         calls["planner"] = kwargs["planner"]
-        return run_planner(object_set, parameters={"n_samples": 2}, **kwargs)
+        return run_planner(object_set, parameters=quick_contact, **kwargs)
 
     monkeypatch.setattr(demo, "demo_objects", fake_demo_objects)
     monkeypatch.setattr(demo, "run_planner", quick_planner)

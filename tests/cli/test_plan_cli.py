@@ -12,33 +12,45 @@ import pytest
 
 from stackplan.cli.main import main
 from stackplan.planning.planfile import load_plan
+from stackplan.planning.registry import make_planner
 
-FAST = ["--lambda-steps", "60", "--valid-max-steps", "240", "--cost-steps", "60"]
+#: The paper's planner with short simulations.
+FAST = [
+    *("--planner", "greedy"),
+    *("--lambda-steps", "60", "--valid-max-steps", "240", "--cost-steps", "60"),
+]
 
 
 def _plan(box_set, out, *extra):
-    return main(["plan", str(box_set.root), "--out", str(out), "--no-progress", *FAST, *extra])
+    return main(["plan", str(box_set.root), "--out", str(out), "--no-progress", *extra])
 
 
-def test_plan_writes_a_plan_file(box_set, tmp_path, capsys):
+def test_plan_writes_a_plan_file_with_the_default_planner(box_set, tmp_path, capsys, quick_contact):
     out = tmp_path / "plan.json"
-    assert _plan(box_set, out, "--objects", "3", "--samples", "2", "--seed", "4") == 0
+    params = [f"--param={key}={value}" for key, value in quick_contact.items()]
+    assert _plan(box_set, out, "--objects", "3", "--seed", "4", *params) == 0
     plan = load_plan(out)
-    assert plan.seed == 4 and plan.planner == "verified"  # the default planner
+    assert plan.seed == 4 and plan.planner == "contact"  # the default planner
     assert len(plan.object_hashes) == 3 and plan.count >= 1
-    assert plan.parameters["n_samples"] == 2 and plan.parameters["lambda_steps"] == 60
-    assert plan.parameters["beta1"] == 100.0  # untouched parameters keep the paper's values
+    # the parameters given, and the defaults of every other
+    assert plan.parameters == make_planner("contact", quick_contact).parameters()
     printed = capsys.readouterr().out
     assert f"wrote {out}: {plan.count} of 3 objects stacked" in printed
-    # boxes lie flat and offer a flat top: the planner takes them for flat stones
-    assert "planned for flat stones (3 of 3 objects flat)" in printed
-    assert plan.extra["stones"]["kind"] == "flat"
+
+
+def test_the_paper_planners_flags(box_set, tmp_path):
+    out = tmp_path / "plan.json"
+    assert _plan(box_set, out, *FAST, "--objects", "3", "--samples", "2", "--seed", "4") == 0
+    plan = load_plan(out)
+    assert plan.planner == "greedy" and plan.count >= 1
+    assert plan.parameters["n_samples"] == 2 and plan.parameters["lambda_steps"] == 60
+    assert plan.parameters["beta1"] == 100.0  # untouched parameters keep the paper's values
 
 
 def test_same_command_gives_the_same_plan(box_set, tmp_path):
     first, second = tmp_path / "a.json", tmp_path / "b.json"
     for out in (first, second):
-        assert _plan(box_set, out, "--objects", "2", "--samples", "2", "--seed", "9") == 0
+        assert _plan(box_set, out, *FAST, "--objects", "2", "--samples", "2", "--seed", "9") == 0
     steps = [json.loads(p.read_text())["steps"] for p in (first, second)]
     assert steps[0] == steps[1]
 
@@ -46,26 +58,22 @@ def test_same_command_gives_the_same_plan(box_set, tmp_path):
 def test_existing_output_needs_overwrite(box_set, tmp_path, capsys):
     out = tmp_path / "plan.json"
     out.write_text("keep me")
-    assert _plan(box_set, out, "--objects", "1", "--samples", "1") == 2
+    assert _plan(box_set, out, *FAST, "--objects", "1", "--samples", "1") == 2
     assert f"stackplan: error: {out}: exists; pass --overwrite to replace it" in (
         capsys.readouterr().err
     )
     assert out.read_text() == "keep me"
-    assert _plan(box_set, out, "--objects", "1", "--samples", "1", "--overwrite") == 0
+    assert _plan(box_set, out, *FAST, "--objects", "1", "--samples", "1", "--overwrite") == 0
     assert load_plan(out).count <= 1
 
 
 def test_ids_and_planner_parameters(box_set, tmp_path):
     out = tmp_path / "plan.json"
     args = ["--ids", "box4,box2", "--samples", "1", "--param", "max_layers=1"]
-    assert _plan(box_set, out, *args) == 0
+    assert _plan(box_set, out, *FAST, *args) == 0
     plan = load_plan(out)
     assert plan.extra["objects_considered"] == ["box4", "box2"]
     assert plan.parameters["max_layers"] == 1 and plan.count == 1
-    forced = tmp_path / "rocks.json"
-    assert _plan(box_set, forced, *args, "--param", "stones=rocks") == 0
-    stones = load_plan(forced).extra["stones"]
-    assert (stones["stones"], stones["kind"], stones["set"]["noise_mm"]) == ("rocks", "rocks", 2.5)
 
 
 @pytest.mark.parametrize(
@@ -73,14 +81,18 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
     [
         (["--objects", "9"], r"n_objects must be between 1 and 5"),
         (["--ids", "box0,rock"], r"no object with id 'rock'"),
-        (["--samples", "0"], r"n_samples must be an integer >= 1, got 0"),
-        (["--param", "colour=blue"], r"planner 'verified': .*colour"),
+        (["--param", "colour=blue"], r"planner 'contact': .*colour"),
         (["--param", "nonsense"], r"--param 'nonsense': expected KEY=VALUE"),
         (["--sim-time-step-s", "5"], r"time_step_s must be a number in \(0, 0.1\], got 5.0"),
         # --param values arrive as whatever JSON makes of them, or as text
-        (["--param", "backtracks=1.5"], r"backtracks must be None or an integer >= 0, got 1.5"),
-        (["--param", "noise_deg=abc"], r"noise_deg must be None or a number >= 0, got 'abc'"),
-        (["--param", "early_stop=1"], r"early_stop must be true or false, got 1"),
+        (["--param", "finalists=1.5"], r"finalists must be an integer >= 1, got 1.5"),
+        (["--param", "noise_deg=abc"], r"noise_deg must be a number >= 0, got 'abc'"),
+        # the paper's flags are the paper's planner's parameters, not the default planner's
+        (["--samples", "2"], r"planner 'contact': .*n_samples"),
+        ([*FAST, "--samples", "0"], r"n_samples must be an integer >= 1, got 0"),
+        ([*FAST, "--param", "colour=blue"], r"planner 'greedy': .*colour"),
+        ([*FAST, "--param", "max_layers=1.5"], r"max_layers must be None or an integer >= 1"),
+        ([*FAST, "--param", "early_stop=1"], r"early_stop must be true or false, got 1"),
     ],
 )
 def test_bad_arguments_get_one_line_errors(box_set, tmp_path, capsys, args, message):
@@ -89,22 +101,6 @@ def test_bad_arguments_get_one_line_errors(box_set, tmp_path, capsys, args, mess
     assert len(err) == 1 and err[0].startswith("stackplan: error: ")
     assert re.search(message, err[0])
     assert not (tmp_path / "plan.json").exists()
-
-
-@pytest.mark.parametrize(
-    ("param", "message"),
-    [
-        ("refine.iterations=1.5", r"refine\.iterations must be an integer >= 1, got 1\.5"),
-        ("beam_width=abc", r"search\.beam_width must be an integer >= 1, got 'abc'"),
-    ],
-)
-def test_bad_stable_parameters_name_their_stage(box_set, tmp_path, capsys, param, message):
-    out = tmp_path / "plan.json"
-    argv = ["plan", str(box_set.root), "--out", str(out), "--planner", "stable"]
-    assert main([*argv, "--no-progress", "--param", param]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and re.search(rf"^stackplan: error: stable planner: {message}$", err[0])
-    assert not out.exists()
 
 
 def test_missing_objects_folder(tmp_path, capsys):

@@ -16,6 +16,7 @@ from stackplan.experiments.config import PlannerEntry, SweepConfig
 from stackplan.experiments.executors import PoolExecutor, RayExecutor, SerialExecutor
 from stackplan.experiments.results import read_results
 from stackplan.experiments.runner import RunFailedError, run_sweep
+from stackplan.planning.paper import GreedyPlanner
 from stackplan.planning.planfile import load_plan
 
 #: Small planner settings so that a run takes a fraction of a second.
@@ -166,66 +167,41 @@ def test_resuming_after_a_planner_default_changed_is_refused(
 ):
     """The settings a run is known by include the planner's defaults, not only the
     parameters the sweep names: results of an older default are not passed off as new."""
-    from stackplan.planning import registry
+    from stackplan.planning import paper
 
     path = tmp_path / "tiny.jsonl"
     shutil.copy(pool_sweep.results_path, path)
-    greedy = registry._FACTORIES["greedy"]
-    monkeypatch.setitem(
-        registry._FACTORIES,
-        "greedy",
+    greedy = paper.make
+    monkeypatch.setattr(
+        paper,
+        "make",
         lambda *, simulation=None, **p: greedy(simulation=simulation, **{"beta2": 6.0, **p}),
     )
     with pytest.raises(ConfigError, match=r"other settings \(.*the planner's defaults\)"):
         run_sweep(tiny_config(tiny_set), results_path=path, executor=SerialExecutor())
-    monkeypatch.setitem(registry._FACTORIES, "greedy", greedy)
+    monkeypatch.setattr(paper, "make", greedy)
     again = run_sweep(tiny_config(tiny_set), results_path=path, executor=SerialExecutor())
     assert (again.skipped, again.ran) == (4, 0)
 
 
-def test_a_changed_stone_setting_changes_the_verified_runs_fingerprints_only(tiny_set, monkeypatch):
-    """The ``verified`` planner's unset parameters are ``None`` in its resolved parameters and
-    take their values from a table by kind of stone: the table is part of what a run is known
-    by, so a changed setting is not passed off as the same run."""
-    from stackplan.assets import load_object_set
-    from stackplan.experiments.runner import plan_runs
-    from stackplan.planning import verified
+class Explodes(GreedyPlanner):
+    """The paper's planner, except that it fails on three objects."""
 
-    planners = (
-        PlannerEntry("greedy", "greedy", FAST),
-        PlannerEntry("verified", "verified", FAST),
-    )
-    config, objects = tiny_config(tiny_set, planners=planners), load_object_set(tiny_set)
+    def plan(self, objects, *, rng, progress=None):
+        if len(objects) == 3:
+            raise RuntimeError("boom")
+        return super().plan(objects, rng=rng, progress=progress)
 
-    def fingerprints() -> dict[str, set[str]]:
-        found: dict[str, set[str]] = {}
-        for task in plan_runs(config, objects):
-            found.setdefault(task.planner, set()).add(task.fingerprint)
-        return found
 
-    before = fingerprints()
-    flat = {**verified.STONE_SETTINGS["flat"], "noise_mm": 4.0}
-    monkeypatch.setitem(verified.STONE_SETTINGS, "flat", flat)
-    after = fingerprints()
-    assert after["greedy"] == before["greedy"]
-    assert not after["verified"] & before["verified"]
+def make_explodes(*, simulation=None, **parameters):
+    return Explodes(simulation=simulation)
 
 
 def test_a_failed_run_stops_the_sweep_and_keeps_the_finished_ones(tiny_set, tmp_path, monkeypatch):
     from stackplan.planning import registry
-    from stackplan.planning.paper import GreedyPlanner
 
-    class Explodes(GreedyPlanner):
-        def plan(self, objects, *, rng, progress=None):
-            if len(objects) == 3:
-                raise RuntimeError("boom")
-            return super().plan(objects, rng=rng, progress=progress)
-
-    monkeypatch.setitem(
-        registry._FACTORIES,
-        "explodes",
-        lambda *, simulation=None, **p: Explodes(simulation=simulation),
-    )
+    planners = {**registry.PLANNERS, "explodes": f"{__name__}:make_explodes"}
+    monkeypatch.setattr(registry, "PLANNERS", planners)
     config = tiny_config(tiny_set, planners=(PlannerEntry("explodes", "explodes"),))
     path = tmp_path / "fail.jsonl"
     with pytest.raises(
@@ -254,7 +230,7 @@ def test_a_bad_planner_parameter_fails_before_any_run(tiny_set, tmp_path):
         )
 
 
-def test_the_experiment_command_runs_resumes_and_reports(tiny_set, tmp_path, capsys):
+def test_the_experiment_command_runs_resumes_and_reports(tiny_set, tmp_path, capsys, quick_contact):
     from stackplan.cli.main import main
 
     out = tmp_path / "cli.jsonl"
@@ -273,13 +249,13 @@ def test_the_experiment_command_runs_resumes_and_reports(tiny_set, tmp_path, cap
         "serial",
         "--no-plans",
     ]
-    flags += [f"--param={k}={v}" for k, v in FAST.items()]
+    flags += [f"--param={k}={v}" for k, v in quick_contact.items()]  # of the default planner
     assert main(["experiment", *flags, "--dry-run"]) == 0
     printed = capsys.readouterr().out
-    assert "cli: 1 runs on" in printed and 'todo  verified/{"n_objects":2}/0' in printed
+    assert "cli: 1 runs on" in printed and 'todo  contact/{"n_objects":2}/0' in printed
     assert main(["experiment", *flags]) == 0
     printed = capsys.readouterr().out
-    assert "1 runs, 0 finished before, 1 ran now" in printed and "| verified |" in printed
+    assert "1 runs, 0 finished before, 1 ran now" in printed and "| contact |" in printed
     assert main(["experiment", *flags]) == 0
     assert "1 finished before, 0 ran now" in capsys.readouterr().out
     assert main(["report", str(out), "--out", str(tmp_path / "rep"), "--formats", "svg"]) == 0

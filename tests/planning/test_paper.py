@@ -432,4 +432,4 @@ def test_run_planner_with_given_ids_uses_exactly_those(box_set):
 )
 def test_run_planner_rejects_bad_selections(box_set, kwargs, error, message):
     with pytest.raises(error, match=message):
-        run_planner(box_set, parameters=FAST_DICT, **kwargs)
+        run_planner(box_set, planner="greedy", parameters=FAST_DICT, **kwargs)

@@ -1,4 +1,4 @@
-"""Convex-polygon helpers of the stability planner, against hand-computed answers."""
+"""Convex-polygon helpers, against hand-computed answers."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import pytest
 
 from stackplan.planning.polygons import (
     chebyshev_centre,
-    clip_convex,
     convex_hull_2d,
     polygon_area,
     signed_margin,
@@ -46,13 +45,6 @@ def test_margin_in_a_point_or_a_segment_is_never_positive():
     assert signed_margin(np.array([0.5, 0.0]), segment) == 0.0
     assert signed_margin(np.array([0.5, 0.2]), segment) == pytest.approx(-0.2)
     assert signed_margin(np.array([0.5, 0.2]), np.zeros((0, 2))) == -np.inf
-
-
-def test_clip_convex_overlap_and_disjoint():
-    shifted = SQUARE + np.array([0.5, 0.5])
-    overlap = clip_convex(SQUARE, shifted)
-    assert polygon_area(overlap) == pytest.approx(0.25)
-    assert len(clip_convex(SQUARE, SQUARE + np.array([3.0, 0.0]))) == 0
 
 
 def test_chebyshev_centre_of_a_rectangle():

@@ -212,9 +212,10 @@ def test_parallel_evaluation_gives_the_serial_trials_and_plan(make_set):
 
 def test_stackplan_plan_with_workers_writes_the_serial_plan(box_set, tmp_path):
     params = {"lambda_steps": 120, "valid_max_steps": 480, "cost_steps": 120, "n_samples": 2}
-    serial = run_planner(box_set, parameters=params, seed=3)
+    serial = run_planner(box_set, planner="greedy", parameters=params, seed=3)
     out = tmp_path / "plan.json"
-    flags = ["--lambda-steps", "120", "--valid-max-steps", "480", "--cost-steps", "120"]
+    flags = ["--planner", "greedy", "--lambda-steps", "120", "--valid-max-steps", "480"]
+    flags += ["--cost-steps", "120"]
     command = ["plan", str(box_set.root), "--out", str(out), *flags, "--samples", "2"]
     assert main([*command, "--seed", "3", "--workers", "2", "--no-progress"]) == 0
     plan = load_plan(out)

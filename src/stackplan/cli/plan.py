@@ -61,19 +61,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="random poses per object and layer (paper: 10)",
+        help="--planner greedy: random poses per object and layer (paper: 10)",
     )
     parser.add_argument(
         "--param",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a planner parameter (VALUE as JSON, else a string); repeatable",
+        help=(
+            "a planner parameter (VALUE as JSON, else a string), e.g. finalists=8; repeatable "
+            "(contact's parameters: docs/planners.md)"
+        ),
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     paper = parser.add_argument_group(
-        "parameters of the paper's planner (--planner greedy, and the candidates of --planner "
-        "verified); see docs/paper-interpretation.md"
+        "parameters of the paper's planner (--planner greedy only); see "
+        "docs/paper-interpretation.md"
     )
     add_dataclass_arguments(paper, PaperParams, exclude=("n_samples",))  # that one is --samples
     add_dataclass_arguments(parser.add_argument_group("simulation"), SimParams, prefix="sim_")
@@ -138,10 +141,4 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {out}: {plan.count} of {considered} objects stacked, height {plan.height_m:.3f} m, "
         f"{plan.planning_seconds:.1f} s ({plan.planner}, seed {plan.seed}, {plan.status.value})"
     )
-    stones = plan.extra.get("stones")
-    if stones:
-        why = "--param stones"
-        if stones["stones"] == "auto":
-            why = f"{len(stones['flat_objects'])} of {considered} objects flat"
-        print(f"planned for {stones['kind']} stones ({why})")
     return 0

@@ -174,18 +174,13 @@ def plan_file_name(planner: str, cell: dict[str, Any], repeat: int) -> str:
 
 def resolved_keys(entry: PlannerEntry, cell: dict[str, Any], config: SweepConfig) -> dict[str, Any]:
     """A run's fingerprint keys for what its planner resolves: ``resolved``, every parameter
-    the planner of ``entry`` runs with in ``cell``, defaults included; and ``settings``, only
-    for a planner with one, the table it sets its unset parameters from (the ``verified``
-    planner's ``stone_settings``), so that a changed default or setting is a changed run."""
+    the planner of ``entry`` runs with in ``cell``, defaults included, so that a changed
+    default is a changed run."""
     from stackplan.planning.registry import make_planner
 
     parameters = {**entry.parameters, **{k: v for k, v in cell.items() if k != N_OBJECTS}}
     planner = make_planner(entry.name, parameters, simulation=config.simulation)
-    resolved: dict[str, Any] = {"resolved": dict(planner.parameters())}
-    settings = getattr(planner, "settings", None)
-    if settings:
-        resolved["settings"] = settings
-    return resolved
+    return {"resolved": dict(planner.parameters())}
 
 
 def check_planners(config: SweepConfig) -> None:

@@ -54,7 +54,7 @@ class RockParams:
     fractures : int
         Number of flat fracture faces cut into every rock, of any kind. Field stones and
         quarried rock break along planes; without such faces every rock is a smooth blob that
-        nothing stands on (see ``docs/planners.md``).
+        nothing stands on.
     bedding : bool
         Cut a slab's two broad sides along nearly parallel bedding planes (tilted up to 6
         degrees), as sedimentary slabs split.

@@ -97,13 +97,7 @@ ProgressCallback = Callable[[ProgressEvent], None]
 
 @runtime_checkable
 class Planner(Protocol):
-    """A search strategy: ``plan(objects, rng=...)`` returns a :class:`PlanResult`.
-
-    A planner whose unset parameters take their values from a table (the ``verified``
-    planner's :data:`~stackplan.planning.verified.STONE_SETTINGS`) also has ``settings``, that
-    table as JSON-serialisable data: a sweep's run fingerprints include it
-    (:func:`stackplan.experiments.runner.resolved_keys`).
-    """
+    """A search strategy: ``plan(objects, rng=...)`` returns a :class:`PlanResult`."""
 
     name: str
 

@@ -41,7 +41,6 @@ from stackplan.planning.parallel import (
     make_evaluator,
 )
 from stackplan.planning.polygons import chebyshev_centre
-from stackplan.planning.registry import register_planner
 from stackplan.planning.stack import Candidate, Level, Stack, SupportMode, ground_support
 from stackplan.planning.support import SupportPolygon
 
@@ -848,8 +847,6 @@ class GreedyPlanner:
         )
 
 
-def _make_greedy(*, simulation: SimParams | None = None, **parameters: Any) -> GreedyPlanner:
+def make(*, simulation: SimParams | None = None, **parameters: Any) -> GreedyPlanner:
+    """The registry's factory for ``greedy``: :class:`GreedyPlanner` of ``PaperParams``."""
     return GreedyPlanner(PaperParams(**parameters), simulation=simulation)
-
-
-register_planner("greedy", _make_greedy)

@@ -101,36 +101,6 @@ def signed_margin(point: np.ndarray, polygon: np.ndarray) -> float:
     return -float(_segment_distance(point, a, b).min())
 
 
-def clip_convex(subject: np.ndarray, clip: np.ndarray) -> np.ndarray:
-    """Intersection of two counter-clockwise convex polygons (Sutherland-Hodgman).
-
-    Returns
-    -------
-    (k, 2) float
-        The intersection, possibly with ``k = 0`` when they do not overlap.
-    """
-    output = np.asarray(subject, dtype=float).reshape(-1, 2)
-    clip = np.asarray(clip, dtype=float).reshape(-1, 2)
-    if len(clip) < 3 or len(output) < 3:
-        return np.zeros((0, 2))
-    for a, b in zip(clip, np.roll(clip, -1, axis=0), strict=True):
-        if len(output) == 0:
-            break
-        edge = b - a
-        side = edge[0] * (output[:, 1] - a[1]) - edge[1] * (output[:, 0] - a[0])  # >= 0 inside
-        result = []
-        for i in range(len(output)):
-            p, q = output[i], output[(i + 1) % len(output)]
-            sp, sq = side[i], side[(i + 1) % len(output)]
-            if sp >= 0:
-                result.append(p)
-            if (sp >= 0) != (sq >= 0):
-                t = sp / (sp - sq)
-                result.append(p + t * (q - p))
-        output = np.array(result).reshape(-1, 2)
-    return output
-
-
 def chebyshev_centre(polygon: np.ndarray) -> tuple[np.ndarray, float]:
     """Centre and radius of the largest circle inside a convex polygon.
 

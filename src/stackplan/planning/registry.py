@@ -1,8 +1,19 @@
-"""Planner names -> factories, so the CLI and experiments select planners by name."""
+"""Planner names -> factories, so the CLI and experiments select planners by name.
+
+:data:`PLANNERS` is a static table that names each factory as ``"module:attribute"``; the module
+is imported only when that planner is made, as entry points are loaded. Listing the names
+imports no planner, and no planner module imports this one.
+
+A factory is called as ``factory(*, simulation=None, **parameters) -> Planner``: ``simulation``
+is a :class:`~stackplan.physics.world.SimParams` (None for the defaults), and an unknown
+parameter name must raise ``TypeError`` or :class:`~stackplan.errors.ParameterError`.
+"""
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 from stackplan.errors import ParameterError
@@ -10,32 +21,30 @@ from stackplan.physics.world import SimParams
 from stackplan.planning.base import Planner
 
 PlannerFactory = Callable[..., Planner]
-_FACTORIES: dict[str, PlannerFactory] = {}
+
+#: Planner name -> its factory, as ``"module:attribute"``.
+PLANNERS: Mapping[str, str] = MappingProxyType(
+    {
+        "contact": "stackplan.planning.contact:make",
+        "greedy": "stackplan.planning.paper:make",
+    }
+)
 
 #: The planner used when none is named (``stackplan plan``, ``demo``, ``experiment``).
-DEFAULT_PLANNER = "verified"
-
-
-def register_planner(name: str, factory: PlannerFactory) -> None:
-    """Register ``factory(*, simulation=None, **parameters) -> Planner`` under ``name``.
-
-    Every factory takes the keyword ``simulation`` (a
-    :class:`~stackplan.physics.world.SimParams` or None for the defaults) besides its own
-    parameters; unknown parameter names must raise ``TypeError`` or ``ParameterError``.
-    """
-    _FACTORIES[name] = factory
-
-
-def _load_builtin() -> None:
-    # importing the planner modules registers them
-    import stackplan.planning.beam
-    import stackplan.planning.paper
-    import stackplan.planning.verified  # noqa: F401
+DEFAULT_PLANNER = "contact"
 
 
 def planner_names() -> tuple[str, ...]:
-    _load_builtin()
-    return tuple(sorted(_FACTORIES))
+    """The planner names, sorted."""
+    return tuple(sorted(PLANNERS))
+
+
+def _factory(name: str) -> PlannerFactory:
+    if name not in PLANNERS:
+        known = ", ".join(planner_names())
+        raise ParameterError(f"unknown planner {name!r} (known: {known})")
+    module, _, attribute = PLANNERS[name].partition(":")
+    return getattr(importlib.import_module(module), attribute)
 
 
 def make_planner(
@@ -45,11 +54,8 @@ def make_planner(
     simulation: SimParams | None = None,
 ) -> Planner:
     """Build the planner ``name`` with ``parameters`` (unknown names and keys are errors)."""
-    _load_builtin()
-    if name not in _FACTORIES:
-        known = ", ".join(sorted(_FACTORIES))
-        raise ParameterError(f"unknown planner {name!r} (known: {known})")
+    factory = _factory(name)
     try:
-        return _FACTORIES[name](simulation=simulation, **dict(parameters or {}))
+        return factory(simulation=simulation, **dict(parameters or {}))
     except TypeError as exc:
         raise ParameterError(f"planner {name!r}: {exc}") from None

@@ -1,4 +1,4 @@
-"""Stable resting poses of an object on a plane, and the surface it offers on top.
+"""Stable resting poses of an object on a plane.
 
 A rock dropped on a table comes to rest on one face of its convex hull whose polygon contains
 the projection of the centre of mass. :func:`stable_faces` enumerates those faces with their
@@ -8,21 +8,12 @@ topple graph takes most of a second on a rock's 1000-face hull; this takes milli
 the tests compare the two). Candidate orientations drawn from these poses put a flat face
 down, which random Euler angles (the paper's ``sample_pose``) almost never do.
 
-For each resting pose this module also measures, from the geometry alone:
-
-- the *base*: the polygon of hull vertices touching the plane, and the margin of the centre of
-  mass inside it (how far it can be pushed before it tips);
-- the *top*: the flattest, widest patch of the upper surface, where the next object would rest;
-- from both, over the object's most probable poses, its :func:`flatness`: whether it can lie on
-  a flat face and offer one on top, as a slab does and a broken rock seldom does.
-
 Frames: a resting pose's ``rotation`` maps object-frame vectors to a *rest frame* whose z axis is
 up, with the centre of mass at x = y = 0 and the base on the plane z = -``com_height_m``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,20 +22,11 @@ from scipy.spatial.transform import Rotation
 
 from stackplan import paramcheck
 from stackplan.errors import GeometryError
-from stackplan.planning.polygons import (
-    chebyshev_centre,
-    convex_hull_2d,
-    polygon_area,
-    signed_margin,
-)
-
-_BUNDLE_RAD = np.radians(3.0)  # upward hull faces closer than this propose one top plane
-_MAX_PLANES = 24  # at most this many top planes are evaluated per pose
 
 
 @dataclass(frozen=True)
 class RestingParams:
-    """How resting poses are enumerated and described.
+    """How resting poses are enumerated.
 
     Attributes
     ----------
@@ -52,69 +34,17 @@ class RestingParams:
         Keep at most this many poses per object (most probable first).
     min_probability : float
         Drop poses less probable than this (the list always keeps the most probable one).
-    base_tolerance_m : float
-        Hull vertices within this height of the plane belong to the base polygon.
-    top_tolerance_m : float
-        Surface points within this depth below a top plane belong to the top patch.
-    top_max_tilt_deg : float
-        Only planes tilted at most this much from horizontal count as a top.
     """
 
     max_poses: int = field(default=6, metadata={"help": "resting poses kept per object"})
     min_probability: float = field(
         default=0.01, metadata={"help": "drop resting poses less probable than this"}
     )
-    base_tolerance_m: float = field(
-        default=0.0015, metadata={"help": "height band of the base polygon"}
-    )
-    top_tolerance_m: float = field(default=0.0025, metadata={"help": "depth band of the top patch"})
-    top_max_tilt_deg: float = field(
-        default=15.0, metadata={"help": "steepest plane that counts as a top"}
-    )
 
     def __post_init__(self) -> None:
         paramcheck.integers(self, ("max_poses",), minimum=1)
         paramcheck.numbers(self, ("min_probability",), maximum=1.0, strict_maximum=True)
-        paramcheck.numbers(self, ("base_tolerance_m", "top_tolerance_m"), strict=True)
-        paramcheck.numbers(
-            self, ("top_max_tilt_deg",), maximum=90.0, strict=True, strict_maximum=True
-        )
         paramcheck.typed(self)
-
-
-@dataclass(frozen=True)
-class SurfacePatch:
-    """A nearly planar patch of an object's surface (its base or its top).
-
-    Attributes
-    ----------
-    polygon_xy : (k, 2) float
-        Convex polygon of the patch projected on the horizontal plane, counter-clockwise.
-    normal : (3,) float
-        Outward unit normal of the patch's plane (up for a top, down for a base).
-    height_m : float
-        Height of the plane where it passes over the polygon's centroid.
-    area_m2 : float
-        Area of ``polygon_xy``.
-    tilt_rad : float
-        Angle between the plane and the horizontal.
-    """
-
-    polygon_xy: np.ndarray
-    normal: np.ndarray
-    height_m: float
-    area_m2: float
-    tilt_rad: float
-
-    @property
-    def centroid_xy(self) -> np.ndarray:
-        """(2,) float: mean of the polygon's corners."""
-        return self.polygon_xy.mean(axis=0)
-
-    @property
-    def inner_radius_m(self) -> float:
-        """Radius of the largest circle inside ``polygon_xy`` (0 for a point or a segment)."""
-        return chebyshev_centre(self.polygon_xy)[1]
 
 
 @dataclass(frozen=True)
@@ -131,24 +61,12 @@ class RestingPose:
         Quasi-static probability of landing in this pose when dropped at random.
     com_height_m : float
         Height of the centre of mass above the plane.
-    height_m : float
-        Total height of the object in this pose.
-    base : SurfacePatch
-        Polygon of hull vertices on the plane, in rest-frame x, y (centre of mass at the origin).
-    base_margin_m : float
-        Distance from the centre of mass's projection to the edge of ``base`` (positive inside).
-    top : SurfacePatch
-        Best top patch, heights in the rest frame (centre of mass at height 0).
     """
 
     index: int
     rotation_xyzw: np.ndarray
     probability: float
     com_height_m: float
-    height_m: float
-    base: SurfacePatch
-    base_margin_m: float
-    top: SurfacePatch
 
     @property
     def rotation(self) -> Rotation:
@@ -190,25 +108,9 @@ def resting_poses(
         if poses and (probability < params.min_probability or len(poses) >= params.max_poses):
             break
         rotation = rotations[rank]
-        poses.append(_describe(len(poses), rotation, probability, hull_vertices, vertices, params))
+        low = float(rotation.apply(hull_vertices)[:, 2].min())
+        poses.append(RestingPose(len(poses), rotation.as_quat(), probability, -low))
     return tuple(poses)
-
-
-def flatness(poses: Sequence[RestingPose], volume_m3: float, *, considered: int = 3) -> float:
-    """How well an object lies flat and offers a flat top, scale-free.
-
-    Over its ``considered`` most probable resting ``poses``: the largest
-    ``min(r_base, r_top) / volume_m3 ** (1 / 3)``, where ``r_base`` and ``r_top`` are the
-    radii of the largest circles inside the pose's base polygon and inside its top patch. A
-    slab of the benchmark's (two nearly parallel bedding planes) scores 0.36 to 0.64; of its
-    rocks with fracture faces, three in four score 0.06 to 0.28 (``docs/planners.md``).
-    """
-    if volume_m3 <= 0:
-        raise GeometryError(f"flatness needs a positive volume, got {volume_m3!r}")
-    best = 0.0
-    for pose in poses[:considered]:
-        best = max(best, min(pose.base.inner_radius_m, pose.top.inner_radius_m))
-    return best / volume_m3 ** (1.0 / 3.0)
 
 
 def _solid_angles(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -300,141 +202,3 @@ def stable_faces(hull: trimesh.Trimesh) -> tuple[list[Rotation], np.ndarray]:
             poses.append((face, probability))
     rotations = [Rotation.align_vectors([[0.0, 0.0, -1.0]], [normals[f]])[0] for f, _ in poses]
     return rotations, np.array([p for _, p in poses])
-
-
-def free_poses(
-    mesh: trimesh.Trimesh,
-    count: int,
-    *,
-    rng: np.random.Generator,
-    params: RestingParams | None = None,
-    name: str = "object",
-) -> tuple[RestingPose, ...]:
-    """``count`` orientations drawn uniformly over SO(3), described like resting poses.
-
-    On a plane they would tip over (their probability is 0 and their base margin often
-    negative), but on a bumpy tower a dent of the object can sit on a bump: the landing and tip
-    tests judge them on the tower, not on the plane. Indices count down from -1.
-    """
-    params = params or RestingParams()
-    vertices = np.asarray(mesh.vertices, dtype=float)
-    if len(vertices) < 4 or not np.all(np.isfinite(vertices)):
-        raise GeometryError(f"{name}: the mesh needs at least 4 finite vertices")
-    hull_vertices = np.asarray(mesh.convex_hull.vertices, dtype=float)
-    rotations = Rotation.random(count, random_state=rng) if count else []
-    return tuple(
-        _describe(-1 - k, rotation, 0.0, hull_vertices, vertices, params)
-        for k, rotation in enumerate(rotations)
-    )
-
-
-def _describe(
-    index: int,
-    rotation: Rotation,
-    probability: float,
-    hull_vertices: np.ndarray,
-    vertices: np.ndarray,
-    params: RestingParams,
-) -> RestingPose:
-    rested_hull = rotation.apply(hull_vertices)
-    low = float(rested_hull[:, 2].min())
-    high = float(rotation.apply(vertices)[:, 2].max())
-    on_plane = rested_hull[rested_hull[:, 2] <= low + params.base_tolerance_m]
-    base_polygon = convex_hull_2d(on_plane[:, :2])
-    base = SurfacePatch(
-        polygon_xy=base_polygon,
-        normal=np.array([0.0, 0.0, -1.0]),
-        height_m=low,
-        area_m2=polygon_area(base_polygon),
-        tilt_rad=0.0,
-    )
-    top = top_patch(
-        rested_hull,
-        tolerance_m=params.top_tolerance_m,
-        max_tilt_rad=np.radians(params.top_max_tilt_deg),
-    )
-    return RestingPose(
-        index=index,
-        rotation_xyzw=rotation.as_quat(),
-        probability=probability,
-        com_height_m=-low,
-        height_m=high - low,
-        base=base,
-        base_margin_m=signed_margin(np.zeros(2), base_polygon),
-        top=top,
-    )
-
-
-def top_patch(
-    points: np.ndarray, *, tolerance_m: float = 0.0025, max_tilt_rad: float = np.radians(25.0)
-) -> SurfacePatch:
-    """The flattest, widest upward patch of a point set's convex hull.
-
-    Every upward hull face tilted at most ``max_tilt_rad`` proposes a plane (of a bundle of
-    faces with normals within 3 degrees, the largest speaks for all; at most 24 planes); the
-    points within ``tolerance_m`` below that plane form its patch. The patch whose area times
-    ``1 - tilt / max_tilt_rad`` is largest wins: a wide, level top is what the next object needs.
-    When no face is level enough the topmost point is returned as a degenerate patch (area 0,
-    tilt ``pi / 2``), so a pointed top scores as badly as it is.
-
-    Parameters
-    ----------
-    points : (n, 3) float
-        Surface points (or hull vertices) in a frame whose z axis is up.
-    tolerance_m : float
-    max_tilt_rad : float
-
-    Returns
-    -------
-    SurfacePatch
-    """
-    points = np.asarray(points, dtype=float)
-    hull = trimesh.convex.convex_hull(points)
-    hull_vertices = np.asarray(hull.vertices)
-    normals = np.asarray(hull.face_normals)
-    faces = np.asarray(hull.faces)
-    cos_limit = np.cos(max_tilt_rad)
-    best: tuple[float, SurfacePatch] | None = None
-    upward = np.flatnonzero(normals[:, 2] >= cos_limit)
-    # a curved top has many nearly parallel faces proposing nearly the same patch: keep the
-    # largest face of each bundle of normals within ``_BUNDLE_RAD`` (largest area first)
-    areas = np.asarray(hull.area_faces)[upward]
-    chosen: list[int] = []
-    for face in upward[np.argsort(-areas, kind="stable")]:
-        if len(chosen) >= _MAX_PLANES:
-            break
-        if any(float(normals[face] @ normals[other]) > np.cos(_BUNDLE_RAD) for other in chosen):
-            continue
-        chosen.append(int(face))
-    for face in chosen:
-        normal = normals[face]
-        offset = float(normal @ hull_vertices[faces[face][0]])
-        depth = offset - hull_vertices @ normal
-        patch_points = hull_vertices[depth <= tolerance_m]
-        polygon = convex_hull_2d(patch_points[:, :2])
-        area = polygon_area(polygon)
-        tilt = float(np.arccos(np.clip(normal[2], -1.0, 1.0)))
-        score = area * (1.0 - tilt / max_tilt_rad)
-        if best is None or score > best[0]:
-            centre = polygon.mean(axis=0)
-            height = (offset - normal[0] * centre[0] - normal[1] * centre[1]) / normal[2]
-            best = (
-                score,
-                SurfacePatch(
-                    polygon_xy=polygon,
-                    normal=normal.copy(),
-                    height_m=float(height),
-                    area_m2=area,
-                    tilt_rad=tilt,
-                ),
-            )
-    if best is not None:
-        return best[1]
-    apex = hull_vertices[int(np.argmax(hull_vertices[:, 2]))]
-    return SurfacePatch(
-        polygon_xy=apex[None, :2].copy(),
-        normal=np.array([0.0, 0.0, 1.0]),
-        height_m=float(apex[2]),
-        area_m2=0.0,
-        tilt_rad=float(np.pi / 2),
-    )
