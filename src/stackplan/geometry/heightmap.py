@@ -1,0 +1,247 @@
+"""Height maps of surfaces on a horizontal grid, and where a lowered object first touches.
+
+A *height map* holds, per cell of a regular x-y grid, the highest (a top, seen from above) or
+the lowest (an underside, seen from below) point of a surface in that cell. Lowering an object
+of underside ``B`` (heights relative to its centre of mass) straight down onto a terrain of top
+``T`` stops when its centre of mass is at
+
+    z(o) = max over the object's cells c of  T(o + c) - B(c)
+
+for every x-y offset ``o`` at once: a sliding maximum (the discrete-convolution placement of
+Wang, dos Santos and Beyer 2025, Engineering Structures 329, 119695).
+:func:`contact_heights` evaluates it with a strided window view, :func:`gaps` gives the
+clearance of every cell at that height, from which the first contacts and a rest follow
+(:mod:`stackplan.planning.statics`).
+
+Surfaces are represented by points sampled on them (:func:`surface_points`), so a coarse scan
+mesh of large triangles is rasterised by its faces, not only its vertices. Empty cells are NaN.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from numpy.lib.stride_tricks import sliding_window_view
+
+from stackplan.errors import GeometryError
+
+#: Ground cells around a terrain in which an object may hang over its edge.
+PAD = 160
+
+
+@dataclass(frozen=True)
+class HeightMap:
+    """Heights on a grid: cell ``(i, j)`` spans ``x0 + i*cell .. x0 + (i+1)*cell`` in x, the
+    same in y from ``y0``.
+
+    Attributes
+    ----------
+    origin_xy : (2,) float
+        World x, y of the corner of cell (0, 0), metres.
+    cell_m : float
+        Cell size, metres.
+    z : (nx, ny) float
+        Height per cell (NaN: no surface in the cell).
+    """
+
+    origin_xy: np.ndarray
+    cell_m: float
+    z: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.z.shape  # type: ignore[return-value]
+
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """World x (nx,) and y (ny,) of the cell centres."""
+        nx, ny = self.shape
+        xs = self.origin_xy[0] + (np.arange(nx) + 0.5) * self.cell_m
+        ys = self.origin_xy[1] + (np.arange(ny) + 0.5) * self.cell_m
+        return xs, ys
+
+    def occupied(self) -> np.ndarray:
+        """(nx, ny) bool: cells with a surface."""
+        return np.isfinite(self.z)
+
+    @functools.cached_property
+    def _padded(self) -> np.ndarray:
+        """The heights, empty cells at the ground (0), with ``PAD`` ground cells all round."""
+        t = np.where(np.isfinite(self.z), self.z, 0.0)
+        return np.pad(t, PAD, constant_values=0.0)
+
+    @functools.cached_property
+    def gradient(self) -> tuple[np.ndarray, np.ndarray]:
+        """Slopes dz/dx and dz/dy per cell (empty cells at the ground)."""
+        z = np.where(np.isfinite(self.z), self.z, 0.0)
+        return tuple(np.gradient(z, self.cell_m))  # type: ignore[return-value]
+
+
+def surface_points(mesh: trimesh.Trimesh, *, spacing_m: float) -> np.ndarray:
+    """Points covering ``mesh``'s surface at most ``spacing_m`` apart along every face.
+
+    Each triangle is subdivided on a barycentric grid fine enough that no point of it is
+    farther than ``spacing_m`` from a sample, so every cell of a height map with cells of
+    twice that size that the surface crosses holds one of its points (a top is never seen
+    through to the face beneath it). Deterministic.
+
+    Returns
+    -------
+    points : (n, 3) float
+    """
+    if spacing_m <= 0:
+        raise GeometryError(f"spacing_m must be positive, got {spacing_m}")
+    triangles = np.asarray(mesh.triangles, dtype=float)
+    edges = np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=2).max(axis=1)
+    subdivisions = np.maximum(1, np.ceil(edges / spacing_m)).astype(np.int64)
+    parts = [np.asarray(mesh.vertices, dtype=float)]
+    for n in np.unique(subdivisions):
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        a, b = i[keep] / n, j[keep] / n
+        weights = np.column_stack([a, b, 1.0 - a - b])  # (k, 3)
+        group = triangles[subdivisions == n]  # (t, 3, 3)
+        parts.append(np.einsum("kv,tvd->tkd", weights, group).reshape(-1, 3))
+    return np.vstack(parts)
+
+
+def rasterize(
+    points: np.ndarray,
+    *,
+    cell_m: float,
+    upward: bool,
+    origin_xy: np.ndarray | None = None,
+    shape: tuple[int, int] | None = None,
+) -> HeightMap:
+    """The height map of ``points`` (n, 3): the highest point per cell when ``upward`` (a top
+    seen from above), else the lowest (an underside seen from below).
+
+    Without ``origin_xy`` and ``shape`` the grid just covers the points, its origin on a
+    multiple of ``cell_m`` (so maps of one cell size share cell boundaries); points outside a
+    given grid are ignored.
+    """
+    points = np.asarray(points, dtype=float)
+    if origin_xy is None or shape is None:
+        lo = np.floor(points[:, :2].min(axis=0) / cell_m) * cell_m
+        hi = points[:, :2].max(axis=0)
+        origin_xy = lo
+        shape = tuple(int(v) for v in np.floor((hi - lo) / cell_m) + 1)  # type: ignore[assignment]
+    origin_xy = np.asarray(origin_xy, dtype=float)
+    nx, ny = shape
+    idx = np.floor((points[:, :2] - origin_xy) / cell_m).astype(np.int64)
+    inside = (idx[:, 0] >= 0) & (idx[:, 0] < nx) & (idx[:, 1] >= 0) & (idx[:, 1] < ny)
+    flat = idx[inside, 0] * ny + idx[inside, 1]
+    z = points[inside, 2]
+    if upward:
+        grid = np.full(nx * ny, -np.inf)
+        np.maximum.at(grid, flat, z)
+        grid[np.isneginf(grid)] = np.nan
+    else:
+        grid = np.full(nx * ny, np.inf)
+        np.minimum.at(grid, flat, z)
+        grid[np.isposinf(grid)] = np.nan
+    return HeightMap(
+        origin_xy=origin_xy, cell_m=float(cell_m), z=_fill_holes(grid.reshape(nx, ny), upward)
+    )
+
+
+def _fill_holes(z: np.ndarray, upward: bool) -> np.ndarray:
+    """Empty cells with at least 5 of their 8 neighbours occupied are holes inside a surface
+    (a steep face between samples): they take their neighbours' highest (top) or lowest
+    (underside) height."""
+    filled = np.isfinite(z)
+    padded = np.pad(np.where(filled, z, np.nan), 1, constant_values=np.nan)
+    nx, ny = z.shape
+    stack = np.stack(
+        [
+            padded[1 + di : 1 + di + nx, 1 + dj : 1 + dj + ny]
+            for di in (-1, 0, 1)
+            for dj in (-1, 0, 1)
+            if di or dj
+        ]
+    )
+    count = np.isfinite(stack).sum(axis=0)
+    holes = ~filled & (count >= 5)
+    if not holes.any():
+        return z
+    value = (np.fmax if upward else np.fmin).reduce(stack, axis=0)  # NaN-skipping
+    return np.where(holes, value, z)
+
+
+def underside(points: np.ndarray, *, cell_m: float, depth_m: float | None = None) -> HeightMap:
+    """The underside of an object whose centre of mass is at the origin, in a grid whose origin
+    is on a multiple of ``cell_m`` from the centre of mass (so cell offsets are exact moves of
+    the centre of mass). Only points within ``depth_m`` of the lowest count, when given."""
+    points = np.asarray(points, dtype=float)
+    if depth_m is not None:
+        points = points[points[:, 2] <= points[:, 2].min() + depth_m]
+    return rasterize(points, cell_m=cell_m, upward=False)
+
+
+def contact_heights(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
+    """Centre-of-mass height at which an object of underside ``under`` (heights relative to its
+    centre of mass, its grid's origin relative to the centre of mass) first touches
+    ``terrain`` when lowered with its centre of mass over each of ``offsets``.
+
+    Parameters
+    ----------
+    terrain : HeightMap
+        World top surface; empty cells count as the ground (height 0).
+    under : HeightMap
+        Same cell size as ``terrain``.
+    offsets : (k, 2) int
+        Terrain cell indices at which the object's grid origin is put: the centre of mass is
+        then at ``terrain.origin_xy + offsets * cell - under.origin_xy`` .
+
+    Returns
+    -------
+    z : (k,) float
+        Centre-of-mass heights (the sliding maximum of ``T - B``).
+    """
+    window = windows(terrain, under, offsets)
+    drop = window - np.where(np.isfinite(under.z), under.z, np.inf)[None]
+    return drop.reshape(len(offsets), -1).max(axis=1)
+
+
+def windows(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
+    """(k, h, w) terrain heights under the object's grid at each of ``offsets`` (empty
+    terrain cells and cells beyond it are the ground, 0)."""
+    if not np.isclose(terrain.cell_m, under.cell_m):
+        raise GeometryError("terrain and underside need the same cell size")
+    h, w = under.shape
+    if h > PAD or w > PAD:
+        raise GeometryError(f"an underside of {h} x {w} cells is wider than the padding {PAD}")
+    view = sliding_window_view(terrain._padded, (h, w))
+    offsets = np.asarray(offsets, dtype=np.int64) + PAD
+    if (
+        np.any(offsets < 0)
+        or np.any(offsets[:, 0] >= view.shape[0])
+        or np.any(offsets[:, 1] >= view.shape[1])
+    ):
+        raise GeometryError("offsets fall outside the terrain and its padding")
+    return view[offsets[:, 0], offsets[:, 1]]
+
+
+def gaps(terrain: HeightMap, under: HeightMap, offset: np.ndarray, com_z: float) -> np.ndarray:
+    """(h, w) clearance between the object's underside and the terrain per cell of the object's
+    grid, with the object's centre of mass at ``com_z`` over ``offset`` (NaN: no underside)."""
+    window = windows(terrain, under, np.asarray(offset).reshape(1, 2))[0]
+    return com_z + under.z - window
+
+
+def terrain_under(terrain: HeightMap, under: HeightMap, offset: np.ndarray) -> np.ndarray:
+    """(h, w) terrain heights beneath each cell of the object's grid at ``offset``."""
+    return windows(terrain, under, np.asarray(offset).reshape(1, 2))[0].copy()
+
+
+def cell_offset(terrain: HeightMap, under: HeightMap, com_xy: np.ndarray) -> np.ndarray:
+    """(2,) int: the offset that puts the object's centre of mass nearest ``com_xy``."""
+    corner = np.asarray(com_xy, dtype=float) + under.origin_xy - terrain.origin_xy
+    return np.round(corner / terrain.cell_m).astype(np.int64)
+
+
+def com_xy_of(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
+    """(k, 2) world x, y of the centre of mass at each of ``offsets``."""
+    return terrain.origin_xy + np.asarray(offsets) * terrain.cell_m - under.origin_xy

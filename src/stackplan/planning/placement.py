@@ -1,0 +1,433 @@
+"""Candidate placements from geometry alone: where each stone comes to rest on the tower's top.
+
+For every remaining object, every orientation (its resting poses on a plane and random
+orientations, each at several yaws) is lowered onto the tower's actual top surface at many x-y
+offsets at once (:func:`stackplan.geometry.heightmap.contact_heights`). At the offsets whose
+first touch already has support around the centre of mass, the object is settled by a small
+tilt about its centre of mass (:func:`stackplan.planning.statics.rest`) and screened by
+statics (:class:`Screen`): the centre of mass must lie inside the new contact polygon, the
+contact forces inside the friction cones, and the centre of mass of everything above each
+interface below inside that interface's contacts, all with a margin. What passes is ranked by
+that margin plus what the new top offers the next stone (``top_weight`` times the radius of the
+largest circle in the flat top it leaves).
+
+No physics runs here: thousands of candidates a layer cost about what a few physics drops do.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from stackplan.assets.objectdef import ObjectDef
+from stackplan.geometry import heightmap
+from stackplan.geometry.heightmap import HeightMap
+from stackplan.physics.pose import Pose
+from stackplan.planning.polygons import convex_hull_2d, polygon_area
+from stackplan.planning.resting import RestingParams, resting_poses
+from stackplan.planning.statics import friction_feasible, rest, support_margin
+
+#: Cell size of every height map, metres.
+CELL_M = 0.003
+#: Physics collides a stone through its convex parts, which stand proud of its scanned
+#: surface: two stones come to rest with their surfaces about 2.4 mm apart, a stone about
+#: 1.2 mm above the ground. Every stone's surface counts this much proud.
+PROUD_M = 0.0012
+#: Underside cells within this of a first touch count towards the support of an offset.
+TOUCH_BAND_M = 0.003
+#: Cells this close to the terrain at rest are contacts (the compliance of stone on stone).
+CONTACT_TOL_M = 0.001
+#: The largest tilt a stone may make about its first contacts to come to rest.
+MAX_TILT_RAD = np.radians(15.0)
+#: Top cells this far below the highest point of a stone still belong to its flat top.
+TOP_BAND_M = 0.004
+#: Released this far above its computed rest, so the stone is never released inside the tower.
+LIFT_M = 0.0005
+#: The smallest statics margin a candidate may have: a placement error of a few millimetres
+#: must not carry a centre of mass past the edge of its support.
+MIN_MARGIN_M = 0.005
+#: Offsets of the centre of mass are tried on a lattice of this many cells.
+OFFSET_STEP = 2
+#: Share of the weight that friction must carry with margin: the cone's coefficient is the
+#: contact's (the product of the two objects') times this.
+FRICTION_SAFETY = 0.8
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """One way to hold an object: its rotation and underside, precomputed once per plan."""
+
+    rotation: Rotation  # object frame -> world, before the rest's tilt
+    under: HeightMap  # underside relative to the centre of mass
+    kind: str  # "resting" or "random"
+
+
+@dataclass(frozen=True)
+class Shape:
+    """An object's geometry as the candidate search needs it."""
+
+    obj: ObjectDef
+    points: np.ndarray  # (n, 3) surface points, object frame
+    coarse: np.ndarray  # (m, 3) sparser surface points, for the top a placement leaves
+    orientations: tuple[Orientation, ...]
+
+
+@dataclass(frozen=True)
+class Interface:
+    """Where a placed stone touches what is below it, and what it carries."""
+
+    contacts: np.ndarray  # (n, 3) world
+    normals: np.ndarray  # (n, 3) into the stone above
+    friction: float  # of the two stones' contact
+    mass_above_kg: float  # this stone and everything on it
+    moment_above: np.ndarray  # (3,) mass-weighted centre of mass of what is above
+
+    @property
+    def contacts_xy(self) -> np.ndarray:
+        return self.contacts[:, :2]
+
+    @functools.cached_property
+    def polygon(self) -> np.ndarray:
+        """Counter-clockwise convex hull of the contacts, x, y."""
+        return convex_hull_2d(self.contacts_xy) if len(self.contacts) else np.zeros((0, 2))
+
+
+@dataclass(frozen=True)
+class Tower:
+    """The geometric state of a tower the search places on (its objects as they rest)."""
+
+    terrain: HeightMap | None  # top surface; None for the bare ground
+    top_region: np.ndarray  # (k, 2) world x, y where the next centre of mass may go
+    interfaces: tuple[Interface, ...]
+    friction: float  # the top object's friction coefficient
+
+    @property
+    def empty(self) -> bool:
+        return self.terrain is None
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A screened placement: the pose to release at and its scores."""
+
+    obj: ObjectDef
+    pose: Pose
+    score: float
+    margin_m: float  # the smallest statics margin, this stone's and every interface's below
+    top_radius_m: float  # radius of the largest circle in the flat top it leaves
+    support_area_m2: float
+    kind: str
+    grip: tuple[np.ndarray, np.ndarray, float] | None = None  # contact points, normals, friction
+    loads: tuple[tuple[Interface, np.ndarray], ...] = ()  # interfaces above the base, new centre
+    extra: dict = field(default_factory=dict)
+
+
+def shape_of(
+    obj: ObjectDef,
+    *,
+    resting: int,
+    random: int,
+    yaws: int,
+    rng: np.random.Generator,
+) -> Shape:
+    """Surface points and the orientations to try of ``obj``.
+
+    ``resting`` most probable resting poses and ``random`` uniformly random rotations (drawn
+    with ``rng``), each at ``yaws`` yaws evenly spaced from a random phase.
+    """
+    mesh: trimesh.Trimesh = obj.load_mesh()
+    points = heightmap.surface_points(mesh, spacing_m=CELL_M / 2)
+    bases: list[tuple[Rotation, str]] = []
+    if resting:
+        poses = resting_poses(mesh, params=RestingParams(max_poses=resting), name=obj.id)
+        bases += [(pose.rotation, "resting") for pose in poses]
+    for _ in range(random):
+        q = rng.normal(size=4)
+        bases.append((Rotation.from_quat(q / np.linalg.norm(q)), "random"))
+    orientations = []
+    for base, kind in bases:
+        phase = rng.uniform(0.0, 2 * np.pi)
+        for k in range(yaws):
+            yaw = Rotation.from_euler("z", phase + 2 * np.pi * k / yaws)
+            rotation = yaw * base
+            under = heightmap.underside(rotation.apply(points), cell_m=CELL_M)
+            under = HeightMap(under.origin_xy, under.cell_m, under.z - PROUD_M)
+            orientations.append(Orientation(rotation, under, kind))
+    coarse = heightmap.surface_points(mesh, spacing_m=2 * CELL_M)
+    return Shape(obj, points, coarse, tuple(orientations))
+
+
+def tower_of(
+    objects: Sequence[ObjectDef],
+    shapes: dict[str, Shape],
+    poses: Sequence[Pose],
+    contacts: Sequence[tuple[np.ndarray, np.ndarray, float]],
+) -> Tower:
+    """The geometric tower of ``objects`` resting at ``poses``; ``contacts[k]`` are the points
+    (n, 3) where object ``k`` touches what is below it (the ground for the first), their
+    normals (n, 3, into object ``k``) and the contact's friction coefficient."""
+    if not objects:
+        return Tower(None, np.zeros((1, 2)), (), 1.0)
+    clouds = [
+        pose.transform_points(shapes[o.id].points) for o, pose in zip(objects, poses, strict=True)
+    ]
+    every = np.vstack(clouds)
+    reach = max(float(np.linalg.norm(s.obj.extents_m)) for s in shapes.values())
+    lo = np.floor((every[:, :2].min(axis=0) - reach) / CELL_M) * CELL_M
+    hi = every[:, :2].max(axis=0) + reach
+    shape = tuple(int(v) for v in np.floor((hi - lo) / CELL_M) + 1)
+    terrain = heightmap.rasterize(every, cell_m=CELL_M, upward=True, origin_xy=lo, shape=shape)
+    terrain = HeightMap(terrain.origin_xy, terrain.cell_m, terrain.z + PROUD_M)
+    top = clouds[-1]
+    upper = top[top[:, 2] >= top[:, 2].max() - 0.02]
+    region = convex_hull_2d(upper[:, :2])
+    masses = np.array([o.mass_kg for o in objects])
+    coms = np.array([p.position for p in poses])
+    interfaces = []
+    for k in range(len(objects)):
+        points, normals, friction = contacts[k]
+        interfaces.append(
+            Interface(
+                contacts=np.asarray(points).reshape(-1, 3),
+                normals=np.asarray(normals).reshape(-1, 3),
+                friction=float(friction),
+                mass_above_kg=float(masses[k:].sum()),
+                moment_above=(masses[k:, None] * coms[k:]).sum(axis=0),
+            )
+        )
+    return Tower(terrain, region, tuple(interfaces), float(objects[-1].friction))
+
+
+def _offsets(tower: Tower, under: HeightMap) -> np.ndarray:
+    """Cell offsets that put the centre of mass on a lattice inside the tower's top region."""
+    terrain = tower.terrain
+    assert terrain is not None
+    region = tower.top_region
+    lo, hi = region.min(axis=0), region.max(axis=0)
+    step = OFFSET_STEP * CELL_M
+    xs = np.arange(lo[0], hi[0] + 1e-9, step)
+    ys = np.arange(lo[1], hi[1] + 1e-9, step)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    if len(region) >= 3:
+        edges = np.roll(region, -1, axis=0) - region
+        rel = grid[:, None, :] - region[None]
+        cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+        grid = grid[np.all(cross >= 0, axis=1)]
+    if len(grid) == 0:
+        grid = region.mean(axis=0, keepdims=True)
+    offsets = np.round((grid + under.origin_xy - terrain.origin_xy) / CELL_M).astype(np.int64)
+    return np.unique(offsets, axis=0)
+
+
+def _line_margins(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """(k,) distance of each of ``points`` (k, 2) inside the edge lines of a counter-clockwise
+    convex ``polygon`` (the least over its edges; negative outside, -inf without area)."""
+    if len(polygon) < 3:
+        return np.full(len(points), -np.inf)
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    lengths = np.linalg.norm(edges, axis=1)
+    rel = points[:, None, :] - polygon[None]
+    cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+    return (cross / np.maximum(lengths, 1e-12)[None]).min(axis=1)
+
+
+def _interface_margins(tower: Tower, mass_kg: float, com_xy: np.ndarray) -> np.ndarray:
+    """(k,) the least margin over the tower's interfaces of the centre of mass of what each
+    carries once an object of ``mass_kg`` rests with its centre of mass at each of ``com_xy``."""
+    least = np.full(len(com_xy), np.inf)
+    for interface in tower.interfaces:
+        above = (interface.moment_above[:2][None] + mass_kg * com_xy) / (
+            interface.mass_above_kg + mass_kg
+        )
+        least = np.minimum(least, _line_margins(above, interface.polygon))
+    return least
+
+
+def _cell_xy(under: HeightMap) -> np.ndarray:
+    """(h, w, 2) x, y of each underside cell centre relative to the centre of mass."""
+    xs, ys = under.centres()
+    return np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1)
+
+
+def _support_proxy(gap: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Per offset, the fewest touching cells in any quadrant around the centre of mass (a
+    stone with touching cells on every side needs little tilt to rest). gap: (k, h, w)."""
+    touch = np.isfinite(gap) & (gap < TOUCH_BAND_M)
+    right, up = xy[..., 0] >= 0, xy[..., 1] >= 0
+    quads = [right & up, ~right & up, ~right & ~up, right & ~up]
+    counts = np.stack([(touch & q[None]).sum(axis=(1, 2)) for q in quads], axis=1)
+    return counts.min(axis=1)
+
+
+def _normals(terrain: HeightMap, cells: np.ndarray) -> np.ndarray:
+    """(n, 3) upward unit normals of the terrain at terrain cells (n, 2)."""
+    gx, gy = terrain.gradient
+    i, j = cells[:, 0].clip(0, gx.shape[0] - 1), cells[:, 1].clip(0, gx.shape[1] - 1)
+    n = np.column_stack([-gx[i, j], -gy[i, j], np.ones(len(cells))])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def top_radius(points: np.ndarray) -> float:
+    """How wide the flat top of a stone is (its points in the world, (n, 3)): twice the area
+    over the perimeter of the points within ``TOP_BAND_M`` of its highest (a disc's radius, a
+    strip's half width)."""
+    flat = points[points[:, 2] >= points[:, 2].max() - TOP_BAND_M, :2]
+    polygon = convex_hull_2d(flat) if len(flat) >= 3 else flat
+    if len(polygon) < 3:
+        return 0.0
+    perimeter = float(np.linalg.norm(polygon - np.roll(polygon, 1, axis=0), axis=1).sum())
+    return 2.0 * polygon_area(polygon) / perimeter
+
+
+def _screened(
+    shape: Shape,
+    orientation: Orientation,
+    tower: Tower,
+    offset: np.ndarray,
+    com_z: float,
+    *,
+    top_weight: float,
+    friction: float,
+) -> Candidate | None:
+    """Settle one touch, screen it by statics and score it; None when it fails the screen."""
+    under = orientation.under
+    xy = _cell_xy(under).reshape(-1, 2)
+    if tower.terrain is None:
+        gap = under.z.reshape(-1) - np.nanmin(under.z)
+        com_xy = np.zeros(2)
+        ground_cells = np.zeros(gap.shape, dtype=bool)
+        com_z = -float(np.nanmin(under.z))
+    else:
+        terrain = tower.terrain
+        gap = heightmap.gaps(terrain, under, offset, com_z).reshape(-1)
+        below = heightmap.terrain_under(terrain, under, offset).reshape(-1)
+        ground_cells = below < 0.001
+        com_xy = heightmap.com_xy_of(terrain, under, offset[None])[0]
+    settled = rest(gap, xy, max_tilt_rad=MAX_TILT_RAD, contact_tol_m=CONTACT_TOL_M)
+    if settled is None or len(settled.contacts) < 3:
+        return None
+    if tower.terrain is not None and np.any(ground_cells[settled.contacts]):
+        return None  # it would lean on the ground beside the tower
+    contact_xy = xy[settled.contacts]
+    margins = [settled.margin_m]
+    grip = None
+    if tower.terrain is not None:
+        cells = np.stack(np.unravel_index(settled.contacts, under.shape), axis=1) + offset[None]
+        # contact points relative to the centre of mass: the underside cells' heights
+        points = np.column_stack([contact_xy, under.z.reshape(-1)[settled.contacts]])
+        grip = (points, _normals(tower.terrain, cells), friction * FRICTION_SAFETY)
+    mass = shape.obj.mass_kg
+    for interface in tower.interfaces:
+        com_above = (interface.moment_above[:2] + mass * com_xy) / (interface.mass_above_kg + mass)
+        margins.append(support_margin(com_above, interface.contacts_xy))
+    margin = float(min(margins))
+    if margin < MIN_MARGIN_M:
+        return None
+    rotation = settled.rotation * orientation.rotation
+    position = np.array([com_xy[0], com_xy[1], com_z + settled.drop_m + LIFT_M])
+    pose = Pose.from_rotation(position, rotation)
+    top = top_radius(pose.transform_points(shape.coarse))
+    area = polygon_area(convex_hull_2d(contact_xy))
+    return Candidate(
+        obj=shape.obj,
+        pose=pose,
+        score=margin + top_weight * top,
+        margin_m=margin,
+        top_radius_m=top,
+        support_area_m2=area,
+        kind=orientation.kind,
+        grip=grip,
+        loads=tuple(
+            (
+                interface,
+                (interface.moment_above + mass * pose.position) / (interface.mass_above_kg + mass),
+            )
+            for interface in tower.interfaces[1:]
+        ),
+        extra={
+            "own_margin_mm": settled.margin_m * 1000.0,
+            "contacts": len(settled.contacts),
+            "tilt_deg": float(np.degrees(settled.rotation.magnitude())),
+        },
+    )
+
+
+def holds_by_friction(candidate: Candidate) -> bool:
+    """Can forces inside the friction cones carry the candidate at its contacts, and every
+    stone below (but the base) with all it carries then, at its contacts? Checked only for the
+    candidates that reach physics: a linear programme each."""
+    if candidate.grip is not None:
+        points, normals, friction = candidate.grip
+        if not friction_feasible(points, normals, friction=friction):
+            return False
+    return all(
+        friction_feasible(
+            interface.contacts - com,
+            interface.normals,
+            friction=interface.friction * FRICTION_SAFETY,
+        )
+        for interface, com in candidate.loads
+    )
+
+
+def candidates(
+    shapes: Sequence[Shape],
+    tower: Tower,
+    *,
+    per_orientation: int,
+    top_weight: float,
+) -> tuple[list[Candidate], int]:
+    """Every screened candidate of ``shapes`` on ``tower``, best first, and how many touches
+    were evaluated (offsets times orientations)."""
+    found: list[Candidate] = []
+    touches = 0
+    for shape in shapes:
+        friction = shape.obj.friction * tower.friction
+        for orientation in shape.orientations:
+            under = orientation.under
+            if tower.terrain is None:
+                touches += 1
+                c = _screened(
+                    shape,
+                    orientation,
+                    tower,
+                    np.zeros(2, dtype=np.int64),
+                    0.0,
+                    top_weight=top_weight,
+                    friction=friction,
+                )
+                if c is not None:
+                    found.append(c)
+                continue
+            offsets = _offsets(tower, under)
+            coms = heightmap.com_xy_of(tower.terrain, under, offsets)
+            offsets = offsets[_interface_margins(tower, shape.obj.mass_kg, coms) >= MIN_MARGIN_M]
+            if len(offsets) == 0:
+                continue
+            z = heightmap.contact_heights(tower.terrain, under, offsets)
+            touches += len(offsets)
+            window = heightmap.windows(tower.terrain, under, offsets)
+            gap = z[:, None, None] + under.z[None] - window
+            proxy = _support_proxy(gap, _cell_xy(under))
+            best = np.argsort(-proxy, kind="stable")[:per_orientation]
+            for k in best:
+                if proxy[k] <= 0:
+                    continue
+                c = _screened(
+                    shape,
+                    orientation,
+                    tower,
+                    offsets[k],
+                    float(z[k]),
+                    top_weight=top_weight,
+                    friction=friction,
+                )
+                if c is not None:
+                    found.append(c)
+    found.sort(key=lambda c: -c.score)
+    return found, touches

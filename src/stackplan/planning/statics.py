@@ -1,0 +1,193 @@
+"""Statics without physics: where a lowered object comes to rest, and whether it can stay.
+
+Three checks, each a small linear programme or a polygon test (scipy's ``linprog``):
+
+* :func:`rest` settles an object that has just touched the terrain (its first contact found by
+  :func:`stackplan.geometry.heightmap.contact_heights`): under a small rotation ``w`` about its
+  centre of mass and a drop ``dz``, every underside cell ``i`` keeps a clearance
+  ``g_i + dz + w_x y_i - w_y x_i >= 0``; gravity takes the lowest centre of mass, so the rest
+  is the programme *minimise dz*. Its optimum lies on (at least) three contacts, and its dual
+  values are the normal forces of those contacts (they sum to the weight and their moments
+  about the centre of mass vanish), so a bounded optimum holds the centre of mass inside the
+  contact polygon; when the tilt needed reaches ``max_tilt_rad`` the object tips off instead.
+* :func:`friction_feasible`: can contact forces inside the friction cones (pyramids of
+  ``edges`` sides) carry the weight with no net moment?
+* :func:`support_margin`: distance from a centre of mass to the edge of the polygon of its
+  contacts (positive inside), the margin a placement error eats before the object tips.
+
+Frames: positions relative to the object's centre of mass, z up, metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial.transform import Rotation
+
+from stackplan.planning.polygons import convex_hull_2d, signed_margin
+
+
+@dataclass(frozen=True)
+class Rest:
+    """An object settled on its contacts by :func:`rest`.
+
+    Attributes
+    ----------
+    drop_m : float
+        How far the centre of mass went down from the first touch (<= 0).
+    rotation : Rotation
+        The small rotation (world frame, about the centre of mass) it turned.
+    contacts : (n,) int
+        Indices of the cells within ``contact_tol_m`` of the terrain at rest.
+    carriers : (3,) int
+        Indices of the three cells that carry the object (a facet of the envelope).
+    forces : (3,) float
+        Their normal forces as shares of the weight (the programme's duals).
+    margin_m : float
+        :func:`support_margin` of the centre of mass over the contacts.
+    """
+
+    drop_m: float
+    rotation: Rotation
+    contacts: np.ndarray
+    carriers: np.ndarray
+    forces: np.ndarray
+    margin_m: float
+
+
+def support_margin(com_xy: np.ndarray, contacts_xy: np.ndarray) -> float:
+    """Signed distance from ``com_xy`` (2,) to the edge of the convex hull of ``contacts_xy``
+    (n, 2): positive inside, ``-inf`` without contacts."""
+    contacts_xy = np.asarray(contacts_xy, dtype=float).reshape(-1, 2)
+    if len(contacts_xy) == 0:
+        return -np.inf
+    return float(signed_margin(np.asarray(com_xy, dtype=float), convex_hull_2d(contacts_xy)))
+
+
+def rest(
+    gap_m: np.ndarray,
+    xy_m: np.ndarray,
+    *,
+    max_tilt_rad: float,
+    contact_tol_m: float,
+    band_m: float = 0.02,
+) -> Rest | None:
+    """Settle an object by a small tilt about its centre of mass (see the module docstring).
+
+    The programme *minimise dz* is solved through its dual: its value is the upper convex
+    envelope of the points ``(x_i, y_i, -g_i)`` above the centre of mass, so the facet of their
+    convex hull over the origin is the rest: its corners are the contacts, the barycentric
+    coordinates of the origin in it the normal forces, and its slope the tilt.
+
+    Parameters
+    ----------
+    gap_m : (n,) float
+        Clearance of each underside cell above the terrain at first touch (>= 0, NaN ignored).
+    xy_m : (n, 2) float
+        The cells' horizontal positions relative to the centre of mass.
+    max_tilt_rad : float
+        Largest rotation about x or y that the object may make to come to rest.
+    contact_tol_m : float
+        Cells this close to the terrain at rest count as contacts.
+    band_m : float
+        Only cells with a clearance below this can become contacts.
+
+    Returns
+    -------
+    Rest or None
+        None when the object tips past ``max_tilt_rad`` or its centre of mass is not over its
+        underside (it would fall off).
+    """
+    gap_m = np.asarray(gap_m, dtype=float)
+    keep = np.isfinite(gap_m) & (gap_m < band_m)
+    g, xy = gap_m[keep], np.asarray(xy_m, dtype=float)[keep]
+    if len(g) < 3:
+        return None
+    index = np.flatnonzero(keep)
+    lifted = np.column_stack([xy, -g])
+    # a point far below closes the hull, so a flat underside (every cell at one height) is a
+    # solid and its top one facet; it is never on the upper envelope
+    apex = np.array([[*xy.mean(axis=0), -g.max() - 1.0]])
+    try:
+        hull = ConvexHull(np.vstack([lifted, apex]))
+    except QhullError:  # every cell on one line or one plane: no support around the mass
+        return None
+    normals, offsets = hull.equations[:, :3], hull.equations[:, 3]
+    upper = normals[:, 2] > 1e-9
+    if not upper.any():
+        return None
+    # each upper facet's plane c = dz + s . p; the envelope at the origin is the lowest
+    values = -offsets[upper] / normals[upper, 2]
+    lowest = float(values.min())
+    # coplanar cells split one flat facet into triangles: take the one over the origin
+    for facet in np.flatnonzero(upper)[values <= lowest + 1e-9]:
+        carriers = hull.simplices[facet]
+        if np.any(carriers == len(lifted)):
+            continue
+        bary = _barycentric(lifted[carriers, :2], np.zeros(2))
+        if bary is not None and np.all(bary >= -1e-9):
+            break
+    else:
+        return None  # the centre of mass is not over the underside's hull
+    n = normals[facet]
+    dz = lowest
+    slope = -n[:2] / n[2]
+    wy, wx = -slope[0], slope[1]
+    if max(abs(wx), abs(wy)) >= max_tilt_rad or dz <= -band_m:
+        return None
+    slack = dz + lifted[:, :2] @ slope - lifted[:, 2]
+    touching = slack <= contact_tol_m
+    return Rest(
+        drop_m=dz,
+        rotation=Rotation.from_rotvec([wx, wy, 0.0]),
+        contacts=index[touching],
+        carriers=index[carriers],
+        forces=np.clip(bary, 0.0, None),
+        margin_m=support_margin(np.zeros(2), xy[touching]),
+    )
+
+
+def _barycentric(triangle: np.ndarray, point: np.ndarray) -> np.ndarray | None:
+    """(3,) barycentric coordinates of ``point`` in ``triangle`` (3, 2), None if degenerate."""
+    a, b, c = triangle
+    m = np.column_stack([b - a, c - a])
+    if abs(np.linalg.det(m)) < 1e-14:
+        return None
+    u, v = np.linalg.solve(m, point - a)
+    return np.array([1.0 - u - v, u, v])
+
+
+def friction_feasible(
+    points: np.ndarray,
+    normals: np.ndarray,
+    *,
+    friction: float,
+    edges: int = 8,
+) -> bool:
+    """Can forces at ``points`` (n, 3, relative to the centre of mass), each inside its friction
+    cone about ``normals`` (n, 3, pointing into the object) with coefficient ``friction``,
+    balance the object's weight with no net moment?"""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return False
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    helper = np.where(np.abs(normals[:, [2]]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    t1 = np.cross(normals, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(normals, t1)
+    angles = 2 * np.pi * np.arange(edges) / edges
+    # (n, edges, 3) generators of each cone
+    gens = normals[:, None, :] + friction * (
+        np.cos(angles)[None, :, None] * t1[:, None, :]
+        + np.sin(angles)[None, :, None] * t2[:, None, :]
+    )
+    forces = gens.reshape(-1, 3)
+    moments = np.cross(np.repeat(points, edges, axis=0), forces)
+    a_eq = np.vstack([forces.T, moments.T])
+    b_eq = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    res = linprog(np.zeros(len(forces)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return bool(res.status == 0)

@@ -1,0 +1,90 @@
+"""The contact planner: geometric candidates on the tower's top, statics, physics, a beam."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from stackplan.errors import ParameterError
+from stackplan.planning.api import run_planner
+from stackplan.planning.contact import ContactParams
+from stackplan.planning.placement import PROUD_M, candidates, shape_of, tower_of
+from stackplan.verify import VerifyParams, verify_plan
+
+
+def test_a_box_on_a_box_is_offered_face_to_face_at_the_right_height(make_set):
+    objects = make_set(
+        {"low": trimesh.creation.box([0.2, 0.2, 0.1]), "up": trimesh.creation.box([0.1, 0.1, 0.06])}
+    )
+    low, up = objects.get("low"), objects.get("up")
+    rng = np.random.default_rng(0)
+    shapes = {o.id: shape_of(o, resting=1, random=0, yaws=1, rng=rng) for o in (low, up)}
+    base, _ = candidates(
+        [shapes["low"]], tower_of([], shapes, [], []), per_orientation=1, top_weight=0
+    )
+    lying = base[0].pose
+    assert lying.position[2] == pytest.approx(0.05 + PROUD_M, abs=1e-3)  # flat on the ground
+    ground = (
+        np.array([[0.1, 0.1, 0.0], [-0.1, 0.1, 0.0], [0.0, -0.1, 0.0]]),
+        np.tile([0, 0, 1.0], (3, 1)),
+        0.64,
+    )
+    tower = tower_of([low], shapes, [lying], [ground])
+    found, touches = candidates([shapes["up"]], tower, per_orientation=2, top_weight=0)
+    assert touches > 10 and found
+    best = found[0]
+    top = lying.transform_points(shapes["low"].points)[:, 2].max()
+    assert best.pose.position[2] == pytest.approx(top + 0.03 + 2 * PROUD_M, abs=1.5e-3)
+    assert best.extra["tilt_deg"] < 1.0  # face to face, not on an edge
+    assert best.margin_m > 0.03  # its centre of mass well inside the lower box's top
+
+
+def test_it_stacks_boxes_into_a_tower_that_stands_in_verify(box_set, quick_contact):
+    plan = run_planner(box_set, planner="contact", parameters=quick_contact, seed=0, n_objects=4)
+    assert plan.count == 4
+    heights = [p.pose.position[2] for p in plan.placements]
+    assert np.all(np.diff(heights) == pytest.approx(0.05, abs=0.004))  # one on the other
+    report = verify_plan(plan, [box_set.get(p.object_id) for p in plan.placements], VerifyParams())
+    assert report.stands
+
+
+def test_the_same_seed_gives_the_same_plan(rock_set):
+    parameters = {
+        "resting": 2,
+        "random": 1,
+        "yaws": 2,
+        "finalists": 2,
+        "noise_trials": 1,
+        "confirm_trials": 2,
+    }
+    first = run_planner(rock_set, planner="contact", parameters=parameters, seed=4, n_objects=3)
+    second = run_planner(rock_set, planner="contact", parameters=parameters, seed=4, n_objects=3)
+    assert [p.object_id for p in first.placements] == [p.object_id for p in second.placements]
+    for a, b in zip(first.placements, second.placements, strict=True):
+        assert np.array_equal(a.pose.position, b.pose.position)
+        assert np.array_equal(a.pose.quaternion_xyzw, b.pose.quaternion_xyzw)
+    assert first.parameters == second.parameters and first.seed == second.seed == 4
+
+
+def test_a_beam_keeps_several_towers_and_still_stacks_the_boxes(box_set, quick_contact):
+    plan = run_planner(
+        box_set, planner="contact", parameters={**quick_contact, "beam": 2}, seed=1, n_objects=3
+    )
+    assert plan.count == 3
+    assert all(record.extra["towers"] <= 2 for record in plan.trace)
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"yaws": 0}, r"^yaws must be an integer >= 1, got 0"),
+        ({"beam": 1.5}, r"^beam must be an integer >= 1, got 1.5"),
+        ({"top_weight": -1.0}, r"^top_weight must be"),
+        ({"noise_mm": "a"}, r"^noise_mm must be"),
+        ({"resting": 0, "random": 0}, r"resting and random are both 0"),
+    ],
+)
+def test_bad_parameters_get_one_line_naming_the_parameter(values, message):
+    with pytest.raises(ParameterError, match=message):
+        ContactParams(**values)
