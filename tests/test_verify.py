@@ -8,7 +8,12 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.errors import ParameterError, PlanFileError
 from stackplan.physics import Pose
+from stackplan.physics.world import SimParams
+from stackplan.planning.base import Placement
+from stackplan.planning.resting import resting_poses
 from stackplan.verify import (
+    SPEED_WINDOW_S,
+    TowerBuild,
     VerifyParams,
     count_falls,
     placement_errors,
@@ -86,11 +91,12 @@ def test_a_stick_tilted_past_its_base_tips_over(make_set, make_plan):
     assert report.objects[0].rotation_deg > 60.0
 
 
-def test_a_box_on_a_steep_slope_slides_off(make_set, make_plan):
+def slope_and_cube(make_set, make_plan):
+    """A 45 degree slope and a 4 cm cube released on it (friction 0.4 cannot hold it)."""
     size = 0.1
     prism = trimesh.convex.convex_hull(
         [[0, 0, 0], [size, 0, 0], [0, 0, size], [0, size, 0], [size, size, 0], [0, size, size]]
-    )  # slope x + z = size: 45 degrees, steeper than friction 0.4 holds
+    )  # slope x + z = size
     objects = make_set({"slope": prism, "cube": trimesh.creation.box([0.04, 0.04, 0.04])})
     slope = Pose.from_matrix(np.asarray(objects.get("slope").metadata["scan_from_object"]))
     normal = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
@@ -101,11 +107,114 @@ def test_a_box_on_a_steep_slope_slides_off(make_set, make_plan):
         centre[:2],
         bottom_z=centre[2] - 0.02 * np.sqrt(2),
     )
-    report = verify_plan(make_plan(objects, [("slope", slope), ("cube", cube)]), list(objects))
+    return make_plan(objects, [("slope", slope), ("cube", cube)]), list(objects)
+
+
+def test_a_box_on_a_steep_slope_slides_off(make_set, make_plan):
+    report = verify_plan(*slope_and_cube(make_set, make_plan))
     base, top = report.objects
     assert base.stands
     assert not top.stands
     assert top.slide_mm > 20.0
+
+
+def fastest_point_speed_mm_s(world, body) -> float:
+    """The instantaneous speed bound the judge once said "moving" by: centre-of-mass speed plus
+    angular speed times the half diagonal."""
+    linear, angular = world.velocity(body)
+    half_diagonal = 0.5 * np.linalg.norm(body.obj.extents_m)
+    return float((np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0)
+
+
+def test_a_stone_rocking_in_place_stands(rock_set):
+    # a 9.5 x 4.3 x 2.9 cm rock on its most probable resting pose, released with a placement
+    # error the 2 mm / 2 degree noise draws: it settles and then rocks on its contact points
+    rock = rock_set.get("obj_002")
+    rest = resting_poses(rock.load_mesh())[0]
+    pose = Pose.from_rotation([0.0, 0.0, rest.com_height_m], rest.rotation)
+    error = ([0.0053, 0.0002, 0.0], Rotation.from_rotvec(np.radians([0.1, -3.4, 3.8])))
+    params = VerifyParams()
+    with TowerBuild(params, SimParams(), nominal=False) as build:
+        build.place(Placement(rock.id, pose, 0.0, 0.0, 0.0), rock, (np.array(error[0]), error[1]))
+        build.hold()
+        motion = build.result().motions[0]
+        world, body = build.world, build.bodies[0]
+        at_end = fastest_point_speed_mm_s(world, body)
+        before = world.pose(body)
+        steps = round(SPEED_WINDOW_S / SimParams().time_step_s)
+        rocking = []
+        for _ in range(steps):
+            world.step(1)
+            rocking.append(fastest_point_speed_mm_s(world, body))
+        moved_mm = np.linalg.norm(world.pose(body).position - before.position) * 1000.0
+    # by its speed at the last instant it is "moving", and it keeps rocking that fast...
+    assert at_end > params.speed_mm_s
+    assert np.mean(np.array(rocking) > params.speed_mm_s) > 0.5
+    # ...but it goes nowhere: the judge sees it rest
+    assert moved_mm < 0.5
+    assert motion.failure is None
+    assert motion.final_speed_mm_s < 0.2 * params.speed_mm_s
+    assert motion.displacement_mm < 3.0
+
+
+def ramp_and_ball(make_set, make_plan):
+    """A 30 cm ramp falling 3 cm along x and a 2 cm ball released on its upper end."""
+    length, height, radius = 0.3, 0.03, 0.02
+    ramp = trimesh.convex.convex_hull(
+        [[0, 0, 0], [length, 0, 0], [0, 0, height], [0, 0.1, 0], [length, 0.1, 0], [0, 0.1, height]]
+    )
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=radius)
+    objects = make_set({"ramp": ramp, "ball": ball})
+    ramp_pose = Pose.from_matrix(np.asarray(objects.get("ramp").metadata["scan_from_object"]))
+    normal = np.array([height / length, 0.0, 1.0]) / np.hypot(height / length, 1.0)
+    on_slope = np.array([0.05, 0.05, height * (1 - 0.05 / length)])
+    ball_pose = Pose(on_slope + (radius + 0.0005) * normal, [0.0, 0.0, 0.0, 1.0])
+    return make_plan(objects, [("ramp", ramp_pose), ("ball", ball_pose)]), list(objects)
+
+
+def test_a_ball_that_keeps_rolling_is_moving(make_set, make_plan):
+    plan, objects = ramp_and_ball(make_set, make_plan)
+    report = verify_plan(plan, objects)
+    ramp, ball = report.objects
+    assert ramp.stands
+    assert ball.failure == "fell"  # it rolled down the ramp and on, over the ground
+    # with limits on how far it went out of the way, only its motion at the end is left
+    free = VerifyParams(displacement_mm=1e4, rotation_deg=180.0)
+    ramp, ball = verify_plan(plan, objects, free).objects
+    assert ramp.stands
+    assert ball.failure == "moving"
+    assert ball.final_speed_mm_s > 10 * free.speed_mm_s
+
+
+def test_a_box_that_slid_and_stopped_is_not_moving_with_or_without_a_rest_exit(make_set, make_plan):
+    plan, objects = slope_and_cube(make_set, make_plan)
+    # the cube slides off during the hold and lands on the ground: where it ends is not judged
+    params = VerifyParams(settle_s=0.1, displacement_mm=1e4, rotation_deg=180.0)
+    for rest_speed_mm_s in (0.0, 1.0):  # a hold cut short once it rests measures that calm
+        with TowerBuild(params, SimParams(), rest_speed_mm_s=rest_speed_mm_s) as build:
+            for placement, obj in zip(plan.placements, objects, strict=True):
+                build.place(placement, obj)
+            build.hold()
+            slope, cube = build.result().motions
+        assert slope.stands
+        assert cube.failure == "off tower"  # not "moving": it has stopped
+        assert cube.displacement_mm > 50.0
+        assert cube.final_speed_mm_s < 1.0
+
+
+def test_a_rewind_restores_the_speeds_measured_at_the_mark(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.03, 0.0])
+    objects = objects_of(plan, box_set)
+    with TowerBuild(VerifyParams(), SimParams()) as build:
+        build.place(plan.placements[0], objects[0])
+        build.place(plan.placements[1], objects[1])
+        marked = [m.final_speed_mm_s for m in build.result().motions]
+        mark = build.mark()
+        build.place(plan.placements[2], objects[2])
+        build.hold()
+        build.rewind(mark)
+        assert [m.final_speed_mm_s for m in build.result().motions] == pytest.approx(marked)
+        build.forget(mark)
 
 
 @pytest.mark.parametrize(("sunk_mm", "failure"), [(5.0, None), (15.0, "inside")])

@@ -12,7 +12,9 @@ build):
 * **slid**: its centre of mass ended more than ``displacement_mm`` away horizontally;
 * **raised**: it ended more than ``displacement_mm`` above its target (it came to rest on
   something it should not have);
-* **moving**: at the end it still moves faster than ``speed_mm_s``;
+* **moving**: over the last half second of the hold (:data:`SPEED_WINDOW_S`) it still went
+  somewhere: its net motion over that window (the displacement of its centre of mass plus its
+  net rotation times its half diagonal), divided by the window, is above ``speed_mm_s``;
 * **off tower**: it is not the first object, yet at some checkpoint it touched the ground: it
   lies beside the tower, not on it (a planner whose tower fell while it planned can place the
   next object on a fallen stone);
@@ -22,6 +24,16 @@ build):
 The deviations are the largest seen at any checkpoint (after each object's settling time and
 at the end), so an object that falls early and comes to rest somewhere is caught. The tower
 *stands* when no object fails.
+
+"Moving" is judged by net motion over a window, not by the speed at the last instant, because
+a stone at rest is not still in the engine: resting on a few contact points of its rough base
+it rocks in place between them, its velocity changing sign every few steps, so a sample of its
+instantaneous speed can read 5 to 40 mm/s while it goes nowhere (the bound of its fastest
+point multiplies a rocking rate of a few degrees per second by its half diagonal). Averaged
+over a window many rocking periods long, that oscillation cancels to about a mm/s or less,
+while a stone that is really on its way (sliding, rolling, creeping off an edge, a tower
+slowly leaning over) keeps its speed over the window. The other verdicts bound how far an
+object went; this one catches the one still on its way at the end.
 
 A target that lies inside the tower (the tower below may have settled a little, or a placement
 error pushes the object into it) is resolved as a compliant robot would: the object is moved
@@ -41,7 +53,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
@@ -66,6 +80,11 @@ REPORT_VERSION = 1
 #: Called after the nominal build and after each noise trial with (done, total).
 VerifyProgress = Callable[[int, int], None]
 
+#: The speed that says "moving" is the net motion over the last ``SPEED_WINDOW_S`` of the hold
+#: (of any settling time; the calm stretch of a settling time cut short at rest), divided by
+#: that time: a stone rocking in place moves nowhere over it, a creeping one does.
+SPEED_WINDOW_S = 0.5
+
 
 @dataclass(frozen=True)
 class VerifyParams:
@@ -85,8 +104,12 @@ class VerifyParams:
     rotation_deg : float
         An object that turns farther than this since its release has tipped.
     speed_mm_s : float
-        An object whose fastest point (centre-of-mass speed plus angular speed times its half
-        diagonal) moves faster than this at the end is still moving.
+        An object whose fastest point moved faster than this over the last
+        :data:`SPEED_WINDOW_S` of the hold is still moving: its net motion over that window
+        (displacement of the centre of mass plus net rotation times its half diagonal) divided
+        by the window. Net motion, not the speed at the last instant, since a stone at rest
+        rocks in place on its contact points (a high instantaneous speed that goes nowhere),
+        while a sliding, rolling or creeping one keeps its speed over the window.
     penetration_mm : float
         A released object that penetrates the tower or the ground deeper than this is moved
         the least way out until it just touches (a robot cannot push an object into another).
@@ -111,7 +134,12 @@ class VerifyParams:
         default=10.0, metadata={"help": "largest allowed rotation of an object, degrees"}
     )
     speed_mm_s: float = field(
-        default=5.0, metadata={"help": "largest allowed speed of any object at the end, mm/s"}
+        default=5.0,
+        metadata={
+            "help": f"largest allowed net speed of any object over the last {SPEED_WINDOW_S:g} s "
+            "of the hold, mm/s (net motion: a stone rocking in place goes nowhere, a sliding "
+            "one does)"
+        },
     )
     penetration_mm: float = field(
         default=1.0, metadata={"help": "deeper penetrations at release are pushed clear, mm"}
@@ -148,6 +176,12 @@ class ObjectMotion:
     (planned pose plus placement error) and the largest seen at any checkpoint, except the
     ``*_from_plan`` values (final pose against the planned one), ``final_speed_mm_s`` and
     ``release_shift_mm`` (how far the object was moved at release to clear the tower).
+
+    ``final_speed_mm_s`` is the net speed of the object's fastest point over the end of the
+    build: its net motion over the last :data:`SPEED_WINDOW_S` of the hold (of the last
+    settling time in a build stopped early; the calm stretch of one cut short at rest),
+    centre-of-mass displacement plus net rotation times its half diagonal, divided by that
+    time. It is what ``speed_mm_s`` bounds.
     """
 
     index: int
@@ -257,11 +291,21 @@ REST_WINDOW_S = 0.25
 
 
 def _speed_mm_s(world: World, body: Body) -> float:
-    """The speed of the body's fastest point, bounded: centre-of-mass speed plus angular
-    speed times half its diagonal, mm/s."""
+    """The instantaneous speed of the body's fastest point, bounded: centre-of-mass speed plus
+    angular speed times half its diagonal, mm/s (the rest exit's measure)."""
     linear, angular = world.velocity(body)
     half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
     return float((np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0)
+
+
+def _net_speed_mm_s(body: Body, start: Pose, end: Pose, seconds: float) -> float:
+    """The mean speed of the body's fastest point from ``start`` to ``end``, ``seconds`` apart,
+    bounded: net centre-of-mass displacement plus net rotation angle times half its diagonal,
+    divided by ``seconds``, mm/s."""
+    half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
+    moved = float(np.linalg.norm(end.position - start.position))
+    turned = float((end.rotation * start.rotation.inv()).magnitude())
+    return (moved + turned * half_diagonal) * 1000.0 / seconds
 
 
 def _rotation_deg(a: Rotation, b: Rotation) -> float:
@@ -302,8 +346,9 @@ class TowerBuild:
 
     ``nominal`` marks a build without placement errors (its releases too deep in the tower
     fail as ``"inside"``). A positive ``rest_speed_mm_s`` ends each settling time and the hold
-    early, once every object has been slower than that for :data:`REST_WINDOW_S` (a planner's
-    screen; the judge always runs the full times).
+    early, once every object's instantaneous speed has been below that for
+    :data:`REST_WINDOW_S` (a planner's screen; the judge always runs the full times); the speeds
+    that say "moving" are then measured over that calm stretch.
     """
 
     def __init__(
@@ -326,6 +371,8 @@ class TowerBuild:
         # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
         self.worst: list[np.ndarray] = []
         self.grounded: list[bool] = []  # an object above the first touched the ground
+        # the poses at the start of the last settling time's speed window, and its length (s)
+        self.speed_window: tuple[tuple[Pose, ...], float] | None = None
         self.finished = False
 
     def __enter__(self) -> TowerBuild:
@@ -364,14 +411,31 @@ class TowerBuild:
             failed |= self.grounded[i]
         return failed
 
+    def poses(self) -> tuple[Pose, ...]:
+        """Where every object placed so far is now."""
+        return tuple(self.world.pose(body) for body in self.bodies)
+
     def settle(self, steps: int) -> None:
-        """``steps`` steps, or fewer once everything has rested for the rest window."""
-        world = self.world
+        """``steps`` steps, or fewer once everything has rested for the rest window.
+
+        Keeps in :attr:`speed_window` the poses at the start of the speed window that
+        :meth:`result` measures the speeds over: the last :data:`SPEED_WINDOW_S` (the whole
+        time when shorter), or the calm stretch of a settling time cut short at rest.
+        """
+        world, time_step_s = self.world, self.simulation.time_step_s
+        window = max(1, round(SPEED_WINDOW_S / time_step_s))
         if self.rest_speed_mm_s <= 0:
-            world.step(steps)
+            lead = max(0, steps - window)
+            world.step(lead)
+            self.speed_window = (self.poses(), (steps - lead) * time_step_s)
+            world.step(steps - lead)
             return
-        chunk = max(1, round(REST_CHUNK_S / self.simulation.time_step_s))
+        chunk = max(1, round(REST_CHUNK_S / time_step_s))
         needed = max(1, round(REST_WINDOW_S / REST_CHUNK_S))
+        # (steps done, poses) at the chunks' ends, back to the speed window's start at least
+        ends: deque[tuple[int, tuple[Pose, ...]]] = deque(
+            [(0, self.poses())], maxlen=max(needed, math.ceil(window / chunk)) + 2
+        )
         calm = 0
         done = 0
         while done < steps:
@@ -380,8 +444,16 @@ class TowerBuild:
             done += count
             fastest = max(_speed_mm_s(world, b) for b in self.bodies)
             calm = calm + 1 if fastest < self.rest_speed_mm_s else 0
+            ends.append((done, self.poses()))
             if calm >= needed:
+                start, poses = ends[-1 - needed]
+                self.speed_window = (poses, (done - start) * time_step_s)
                 return
+        start, poses = ends[0]
+        for end in ends:
+            if end[0] <= done - window:
+                start, poses = end
+        self.speed_window = (poses, (done - start) * time_step_s)
 
     def place(
         self,
@@ -423,6 +495,7 @@ class TowerBuild:
             count=len(self.bodies),
             worst=tuple(w.copy() for w in self.worst),
             grounded=tuple(self.grounded),
+            speed_window=self.speed_window,
             finished=self.finished,
         )
 
@@ -436,6 +509,7 @@ class TowerBuild:
         self.world.restore_state(mark.state)
         self.worst = [w.copy() for w in mark.worst]
         self.grounded = list(mark.grounded)
+        self.speed_window = mark.speed_window
         self.finished = mark.finished
 
     def forget(self, mark: BuildMark) -> None:
@@ -449,9 +523,11 @@ class TowerBuild:
         """What the build measured: each object's motion, the height, the final poses."""
         world, params = self.world, self.params
         motions = []
-        poses = tuple(world.pose(body) for body in self.bodies)
+        poses = self.poses()
+        # every placement settles, so a build with objects has a speed window
+        starts, seconds = self.speed_window if self.speed_window is not None else ((), 0.0)
         for i, (body, pose) in enumerate(zip(self.bodies, poses, strict=True)):
-            speed = _speed_mm_s(world, body)
+            speed = _net_speed_mm_s(body, starts[i], pose, seconds)
             drop, rise, slide, turn, distance = (float(v) for v in self.worst[i])
             planned = self.placements[i].pose
             shift_mm = self.shifts[i] * 1000.0
@@ -492,6 +568,7 @@ class BuildMark:
     count: int
     worst: tuple[np.ndarray, ...]
     grounded: tuple[bool, ...]
+    speed_window: tuple[tuple[Pose, ...], float] | None
     finished: bool
 
 
