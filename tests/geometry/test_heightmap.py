@@ -86,3 +86,20 @@ def test_a_stone_on_a_tilted_plane_rests_at_the_plane_tilt(slope_deg):
     tilted = Rotation.from_rotvec([0, -slope, 0])  # a box lying on the slope
     assert (settled.rotation * tilted.inv()).magnitude() < np.radians(1.0)
     assert len(settled.contacts) > 20  # it lies on its face, not on a corner
+
+
+def test_the_union_of_two_parts_keeps_their_outer_surface_only():
+    left = trimesh.creation.box([0.1, 0.1, 0.1])
+    left.apply_translation([-0.05, 0, 0])
+    right = trimesh.creation.box([0.1, 0.1, 0.1])
+    right.apply_translation([0.05, 0, 0])
+    points = heightmap.union_surface_points([left, right], spacing_m=CELL)
+    # the face the two parts share (x = 0) is inside the union: no point on it but its rim
+    on_shared = (np.abs(points[:, 0]) < 1e-9) & (np.abs(points[:, 1]) < 0.049) & (
+        np.abs(points[:, 2]) < 0.049
+    )
+    assert not on_shared.any()
+    # the union's top is covered as one 20 x 10 cm face
+    top = heightmap.rasterize(points, cell_m=CELL, upward=True)
+    assert top.shape[0] >= 2 * top.shape[1] - 1
+    assert np.nanmin(top.z[1:-1, 1:-1]) == pytest.approx(0.05)

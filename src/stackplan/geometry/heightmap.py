@@ -107,6 +107,40 @@ def surface_points(mesh: trimesh.Trimesh, *, spacing_m: float) -> np.ndarray:
     return np.vstack(parts)
 
 
+def union_surface_points(parts: list[trimesh.Trimesh], *, spacing_m: float) -> np.ndarray:
+    """Points covering the outer surface of a union of convex ``parts`` (an object's collision
+    parts), at most ``spacing_m`` apart: each part's :func:`surface_points` less those inside
+    another part or on a face two parts share.
+
+    Returns
+    -------
+    points : (n, 3) float
+    """
+    planes = []
+    for part in parts:
+        normals = np.asarray(part.face_normals, dtype=float)
+        offsets = np.einsum("ij,ij->i", normals, np.asarray(part.triangles)[:, 0])
+        planes.append((normals, offsets, np.asarray(part.bounds, dtype=float)))
+    kept = []
+    for index, part in enumerate(parts):
+        points = surface_points(part, spacing_m=spacing_m)
+        outside = np.ones(len(points), dtype=bool)
+        for other, (normals, offsets, bounds) in enumerate(planes):
+            if other == index:
+                continue
+            near = np.flatnonzero(
+                outside
+                & np.all((points >= bounds[0] - 1e-4) & (points <= bounds[1] + 1e-4), axis=1)
+            )
+            if len(near) == 0:
+                continue
+            # inside the other part, or on one of its faces (a face two parts share)
+            inside = (points[near] @ normals.T - offsets).max(axis=1) < 1e-4
+            outside[near[inside]] = False
+        kept.append(points[outside])
+    return np.vstack(kept)
+
+
 def rasterize(
     points: np.ndarray,
     *,

@@ -110,7 +110,6 @@ class _Node:
 
     objects: list[ObjectDef]
     placements: list[Placement]
-    contacts: list[tuple[np.ndarray, np.ndarray, float]]
     build: TowerBuild | None  # nominal
     noisy: list[TowerBuild] = field(default_factory=list)  # with placement errors
     score: float = 0.0
@@ -131,7 +130,6 @@ class _Child:
     parent: _Node
     candidate: Candidate
     placement: Placement
-    contacts: tuple[np.ndarray, np.ndarray, float]
     errors: tuple  # the placement error of each of the parent's noisy builds
 
 
@@ -174,7 +172,7 @@ class ContactPlanner:
 
     @staticmethod
     def _try(build: TowerBuild, placement: Placement, obj: ObjectDef, error=None):
-        """Place on ``build`` and go back; the pose it rests at and its contacts, or None."""
+        """Place on ``build`` and go back; the pose it comes to rest at, or None if it falls."""
         mark = build.mark()
         try:
             if not (build.place(placement, obj, error) and build.stands()):
@@ -185,27 +183,29 @@ class ContactPlanner:
                     [(m.object_id, m.failure) for m in build.result().motions if m.failure],
                 )
                 return None
-            rested = build.world.pose(build.bodies[-1])
-            return rested, ContactPlanner._contacts_below(build)
+            return build.world.pose(build.bodies[-1])
         finally:
             build.rewind(mark)
             build.forget(mark)
 
     @staticmethod
-    def _contacts_below(build: TowerBuild) -> tuple[np.ndarray, np.ndarray, float]:
-        """Where the last object of ``build`` touches what is below it: points (n, 3),
-        normals (n, 3) into it, and the contact's friction coefficient."""
+    def _contacts_below(build: TowerBuild, index: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """Where object ``index`` of ``build`` touches what is below it (the objects before it
+        and the ground): points (n, 3), normals (n, 3) into it, and the contact's friction
+        coefficient."""
         world = build.world
-        body = build.bodies[-1]
-        below = {b.uid for b in build.bodies[:-1]} | {world.ground_uid}
+        body = build.bodies[index]
+        below = {b.uid for b in build.bodies[:index]} | {world.ground_uid}
         contacts = world.contacts(body)
         # the manifold keeps points up to Bullet's breaking threshold apart: the support is
         # the points within the compliance the geometric rest allows
         keep = np.isin(contacts.body_b, list(below)) & (contacts.distance <= CONTACT_TOL_M)
-        under = (
-            build.bodies[-2].obj.friction if len(build.bodies) > 1 else world.params.ground_friction
+        under = build.bodies[index - 1].obj.friction if index else world.params.ground_friction
+        return (
+            contacts.position_on_b[keep],
+            contacts.normal_on_b[keep],
+            body.obj.friction * under,
         )
-        return contacts.position_on_b[keep], contacts.normal_on_b[keep], body.obj.friction * under
 
     def _check(self, node: _Node, candidate: Candidate, rng: np.random.Generator) -> _Child | None:
         """Build ``candidate`` on ``node``'s nominal tower, then at the pose it rests at, with
@@ -225,10 +225,9 @@ class ContactPlanner:
             0.0,
             extra,
         )
-        nominal = self._try(node.build, released, candidate.obj)
-        if nominal is None:
+        rested = self._try(node.build, released, candidate.obj)
+        if rested is None:
             return None
-        rested, contacts = nominal
         placement = Placement(
             candidate.obj.id, rested, -candidate.score, candidate.support_area_m2, 0.0, extra
         )
@@ -236,7 +235,7 @@ class ContactPlanner:
         for build, error in zip(node.noisy, errors, strict=True):
             if self._try(build, placement, candidate.obj, error) is None:
                 return None
-        return _Child(node, candidate, placement, contacts, tuple(errors))
+        return _Child(node, candidate, placement, tuple(errors))
 
     def _confirm(self, node: _Node, rng: np.random.Generator) -> tuple[_Node, list[int]]:
         """Drop top stones until the tower stands in 9 of 10 of ``confirm_trials`` noisy builds
@@ -268,7 +267,7 @@ class ContactPlanner:
             dropped.append(len(placements))
             placements.pop()
             objects.pop()
-        kept = _Node(objects, placements, node.contacts[: len(placements)], None, score=node.score)
+        kept = _Node(objects, placements, None, score=node.score)
         return kept, dropped
 
     # ------------------------------------------------------------------ search
@@ -287,7 +286,7 @@ class ContactPlanner:
             obj.id: shape_of(obj, resting=p.resting, random=p.random, yaws=p.yaws, rng=geometry_rng)
             for obj in objects
         }
-        root = _Node([], [], [], None)
+        root = _Node([], [], None)
         root.build = self._build(root)
         root.noisy = self._noisy_builds(root, check_rng)
         beam = [root]
@@ -375,7 +374,8 @@ class ContactPlanner:
         build = node.build
         assert build is not None
         poses = [build.world.pose(body) for body in build.bodies]
-        return tower_of(node.objects, shapes, poses, node.contacts)
+        contacts = [self._contacts_below(build, k) for k in range(len(build.bodies))]
+        return tower_of(node.objects, shapes, poses, contacts)
 
     def _grow(
         self, beam: list[_Node], chosen: list[_Child], rng: np.random.Generator
@@ -389,7 +389,6 @@ class ContactPlanner:
             node = _Node(
                 objects=[*parent.objects, child.candidate.obj],
                 placements=[*parent.placements, child.placement],
-                contacts=[*parent.contacts, child.contacts],
                 build=None,
                 score=parent.score + child.candidate.score,
             )

@@ -34,16 +34,18 @@ from stackplan.planning.statics import friction_feasible, rest, support_margin
 
 #: Cell size of every height map, metres.
 CELL_M = 0.003
-#: Physics collides a stone through its convex parts, which stand proud of its scanned
-#: surface: two stones come to rest with their surfaces about 2.4 mm apart, a stone about
-#: 1.2 mm above the ground. Every stone's surface counts this much proud.
-PROUD_M = 0.0012
+#: pybullet's convex parts come to rest a little apart: two stones' parts about 1.6 mm, a
+#: stone's about 1 mm above the ground (measured with the default ``collision_margin_m`` of
+#: 0). Every stone's surface counts this much proud of its parts.
+PROUD_M = 0.0008
 #: Underside cells within this of a first touch count towards the support of an offset.
 TOUCH_BAND_M = 0.003
 #: Cells this close to the terrain at rest are contacts (the compliance of stone on stone).
 CONTACT_TOL_M = 0.001
 #: The largest tilt a stone may make about its first contacts to come to rest.
 MAX_TILT_RAD = np.radians(15.0)
+#: A rest that tilts a stone by more than this is settled a second time from the tilted pose.
+EXACT_TILT_RAD = np.radians(2.0)
 #: Top cells this far below the highest point of a stone still belong to its flat top.
 TOP_BAND_M = 0.004
 #: Released this far above its computed rest, so the stone is never released inside the tower.
@@ -127,6 +129,18 @@ class Candidate:
     extra: dict = field(default_factory=dict)
 
 
+def collision_parts(obj: ObjectDef) -> list[trimesh.Trimesh]:
+    """The convex parts of ``obj``'s precise (``full``) definition, object frame (the full mesh
+    when ``object.json`` lists none)."""
+    names = obj.metadata.get("files", {}).get("fine_parts", [])
+    parts = [
+        trimesh.load(obj.folder / name, force="mesh", process=False)
+        for name in names
+        if (obj.folder / name).is_file()
+    ]
+    return parts or [obj.load_mesh()]
+
+
 def shape_of(
     obj: ObjectDef,
     *,
@@ -141,7 +155,10 @@ def shape_of(
     with ``rng``), each at ``yaws`` yaws evenly spaced from a random phase.
     """
     mesh: trimesh.Trimesh = obj.load_mesh()
-    points = heightmap.surface_points(mesh, spacing_m=CELL_M / 2)
+    # heights from the convex parts that physics collides (its precise definition), not from
+    # the scan: the parts bridge the scan's small hollows, by a millimetre or more
+    parts = collision_parts(obj)
+    points = heightmap.union_surface_points(parts, spacing_m=CELL_M / 2)
     bases: list[tuple[Rotation, str]] = []
     if resting:
         poses = resting_poses(mesh, params=RestingParams(max_poses=resting), name=obj.id)
@@ -158,7 +175,7 @@ def shape_of(
             under = heightmap.underside(rotation.apply(points), cell_m=CELL_M)
             under = HeightMap(under.origin_xy, under.cell_m, under.z - PROUD_M)
             orientations.append(Orientation(rotation, under, kind))
-    coarse = heightmap.surface_points(mesh, spacing_m=2 * CELL_M)
+    coarse = points[:: max(1, len(points) // 20000)]
     return Shape(obj, points, coarse, tuple(orientations))
 
 
@@ -272,16 +289,16 @@ def _normals(terrain: HeightMap, cells: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
-def top_radius(points: np.ndarray) -> float:
-    """How wide the flat top of a stone is (its points in the world, (n, 3)): twice the area
-    over the perimeter of the points within ``TOP_BAND_M`` of its highest (a disc's radius, a
-    strip's half width)."""
+def flat_top(points: np.ndarray) -> tuple[float, np.ndarray]:
+    """How wide the flat top of a stone is (its points in the world, (n, 3)), and where:
+    twice the area over the perimeter of the hull of the points within ``TOP_BAND_M`` of its
+    highest (a disc's radius, a strip's half width), and that hull's centroid (2,)."""
     flat = points[points[:, 2] >= points[:, 2].max() - TOP_BAND_M, :2]
     polygon = convex_hull_2d(flat) if len(flat) >= 3 else flat
     if len(polygon) < 3:
-        return 0.0
+        return 0.0, flat.mean(axis=0)
     perimeter = float(np.linalg.norm(polygon - np.roll(polygon, 1, axis=0), axis=1).sum())
-    return 2.0 * polygon_area(polygon) / perimeter
+    return 2.0 * polygon_area(polygon) / perimeter, polygon.mean(axis=0)
 
 
 def _screened(
@@ -294,23 +311,36 @@ def _screened(
     top_weight: float,
     friction: float,
 ) -> Candidate | None:
-    """Settle one touch, screen it by statics and score it; None when it fails the screen."""
+    """Settle one touch, screen it by statics and score it; None when it fails the screen.
+
+    The rest's tilt is worked out for small angles; a stone that tilts by more than
+    ``EXACT_TILT_RAD`` is turned by it exactly, lowered again at the same place and settled
+    once more, so what is screened is where it really rests."""
     under = orientation.under
-    xy = _cell_xy(under).reshape(-1, 2)
-    if tower.terrain is None:
-        gap = under.z.reshape(-1) - np.nanmin(under.z)
-        com_xy = np.zeros(2)
-        ground_cells = np.zeros(gap.shape, dtype=bool)
-        com_z = -float(np.nanmin(under.z))
-    else:
-        terrain = tower.terrain
-        gap = heightmap.gaps(terrain, under, offset, com_z).reshape(-1)
-        below = heightmap.terrain_under(terrain, under, offset).reshape(-1)
-        ground_cells = below < 0.001
-        com_xy = heightmap.com_xy_of(terrain, under, offset[None])[0]
-    settled = rest(gap, xy, max_tilt_rad=MAX_TILT_RAD, contact_tol_m=CONTACT_TOL_M)
-    if settled is None or len(settled.contacts) < 3:
-        return None
+    rotation = orientation.rotation
+    for attempt in range(2):
+        xy = _cell_xy(under).reshape(-1, 2)
+        if tower.terrain is None:
+            gap = under.z.reshape(-1) - np.nanmin(under.z)
+            com_xy = np.zeros(2)
+            ground_cells = np.zeros(gap.shape, dtype=bool)
+            com_z = -float(np.nanmin(under.z))
+        else:
+            terrain = tower.terrain
+            gap = heightmap.gaps(terrain, under, offset, com_z).reshape(-1)
+            below = heightmap.terrain_under(terrain, under, offset).reshape(-1)
+            ground_cells = below < 0.001
+            com_xy = heightmap.com_xy_of(terrain, under, offset[None])[0]
+        settled = rest(gap, xy, max_tilt_rad=MAX_TILT_RAD, contact_tol_m=CONTACT_TOL_M)
+        if settled is None or len(settled.contacts) < 3:
+            return None
+        if attempt or tower.terrain is None or settled.rotation.magnitude() < EXACT_TILT_RAD:
+            break
+        rotation = settled.rotation * rotation
+        under = heightmap.underside(rotation.apply(shape.points), cell_m=CELL_M)
+        under = HeightMap(under.origin_xy, under.cell_m, under.z - PROUD_M)
+        offset = heightmap.cell_offset(terrain, under, com_xy)
+        com_z = float(heightmap.contact_heights(terrain, under, offset[None])[0])
     if tower.terrain is not None and np.any(ground_cells[settled.contacts]):
         return None  # it would lean on the ground beside the tower
     contact_xy = xy[settled.contacts]
@@ -328,15 +358,19 @@ def _screened(
     margin = float(min(margins))
     if margin < MIN_MARGIN_M:
         return None
-    rotation = settled.rotation * orientation.rotation
+    rotation = settled.rotation * rotation
     position = np.array([com_xy[0], com_xy[1], com_z + settled.drop_m + LIFT_M])
     pose = Pose.from_rotation(position, rotation)
-    top = top_radius(pose.transform_points(shape.coarse))
+    top, top_xy = flat_top(pose.transform_points(shape.coarse))
+    # the stones still to come rest on that top: in the end what every interface carries has
+    # its centre of mass over it, so its margin there is what the tower can still take
+    polygons = [convex_hull_2d(contact_xy), *(i.polygon for i in tower.interfaces[1:])]
+    future = min(support_margin(top_xy, polygon) for polygon in polygons)
     area = polygon_area(convex_hull_2d(contact_xy))
     return Candidate(
         obj=shape.obj,
         pose=pose,
-        score=margin + top_weight * top,
+        score=min(margin, future) + top_weight * top,
         margin_m=margin,
         top_radius_m=top,
         support_area_m2=area,
@@ -351,6 +385,7 @@ def _screened(
         ),
         extra={
             "own_margin_mm": settled.margin_m * 1000.0,
+            "future_margin_mm": future * 1000.0,
             "contacts": len(settled.contacts),
             "tilt_deg": float(np.degrees(settled.rotation.magnitude())),
         },
