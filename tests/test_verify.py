@@ -15,6 +15,7 @@ from stackplan.verify import (
     SPEED_WINDOW_S,
     TowerBuild,
     VerifyParams,
+    build_stands,
     count_falls,
     placement_errors,
     simulation_from_plan,
@@ -339,3 +340,66 @@ def test_counting_falls_stops_at_the_first_fall_past_those_allowed():
     assert count_falls(builds([False, True, False, True, True]), allowed=1) is None
     assert made == [False, True, False]  # the builds after the deciding fall are not made
     assert count_falls([], allowed=0) == 0
+
+
+def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan):
+    boxes = list(box_set)
+    centred = box_stack_plan([0.0, 0.0, 0.0])
+    hanging = box_stack_plan([0.0, 0.0, 0.07])
+    params, sim = VerifyParams(), SimParams()
+    assert build_stands(centred.placements, boxes[:3], params, sim)
+    assert not build_stands(hanging.placements, boxes[:3], params, sim)
+    noisy = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=1)
+    errors = placement_errors(3, noisy, np.random.default_rng(0))
+    assert build_stands(centred.placements, boxes[:3], noisy, sim, errors=errors)
+
+
+def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
+    box_set, box_stack_plan, monkeypatch
+):
+    """The noisy screen's rest exit: a standing tower is judged standing in fewer steps, and
+    a tower that falls is still judged fallen."""
+    from stackplan.physics.world import World
+
+    boxes = list(box_set)
+    centred = box_stack_plan([0.0, 0.0, 0.0])
+    hanging = box_stack_plan([0.0, 0.0, 0.07])
+    params, sim = VerifyParams(), SimParams()
+    steps = []
+    real_step = World.step
+
+    def counted(self, n=1):
+        steps.append(n)
+        real_step(self, n)
+
+    monkeypatch.setattr(World, "step", counted)
+    assert build_stands(centred.placements, boxes[:3], params, sim)
+    full = sum(steps)
+    steps.clear()
+    assert build_stands(centred.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
+    assert sum(steps) < 0.5 * full
+    assert not build_stands(hanging.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
+
+
+def test_a_rewound_build_is_the_build_it_was_marked_at(box_set, box_stack_plan):
+    boxes = list(box_set)
+    plan = box_stack_plan([0.0, 0.0, 0.07])  # the third box hangs off and falls
+    with TowerBuild(VerifyParams(), SimParams(), rest_speed_mm_s=1.0) as build:
+        assert build.place(plan.placements[0], boxes[0])
+        assert build.place(plan.placements[1], boxes[1])
+        mark = build.mark()
+        before = build.result()
+        assert not build.place(plan.placements[2], boxes[2])
+        assert len(build) == 3 and not build.stands()
+        build.rewind(mark)
+        assert len(build) == 2 and len(build.world.bodies) == 2
+        after = build.result()
+        assert build.stands()
+        for a, b in zip(before.poses, after.poses, strict=True):
+            np.testing.assert_allclose(a.position, b.position, atol=1e-9)
+        assert [m.displacement_mm for m in after.motions] == [
+            m.displacement_mm for m in before.motions
+        ]
+        # the rewound build goes on like any other: a centred third box stands
+        centred = box_stack_plan([0.0, 0.0, 0.0])
+        assert build.place(centred.placements[2], boxes[2]) and build.hold()
