@@ -83,7 +83,7 @@ class ContactParams:
         default=0.3, metadata={"help": "weight of the flat top a placement leaves, in the rank"}
     )
     finalists: int = field(
-        default=6, metadata={"help": "candidates checked in physics per tower and layer"}
+        default=15, metadata={"help": "candidates checked in physics per tower and layer"}
     )
     noise_trials: int = field(default=2, metadata={"help": "noisy builds a finalist must stand in"})
     noise_mm: float = field(default=2.0, metadata={"help": "placement error of the checks, mm"})
