@@ -204,17 +204,16 @@ def _fill_holes(z: np.ndarray, upward: bool) -> np.ndarray:
     return np.where(holes, value, z)
 
 
-def underside(points: np.ndarray, *, cell_m: float, depth_m: float | None = None) -> HeightMap:
+def underside(points: np.ndarray, *, cell_m: float) -> HeightMap:
     """The underside of an object whose centre of mass is at the origin, in a grid whose origin
     is on a multiple of ``cell_m`` from the centre of mass (so cell offsets are exact moves of
-    the centre of mass). Only points within ``depth_m`` of the lowest count, when given."""
-    points = np.asarray(points, dtype=float)
-    if depth_m is not None:
-        points = points[points[:, 2] <= points[:, 2].min() + depth_m]
-    return rasterize(points, cell_m=cell_m, upward=False)
+    the centre of mass)."""
+    return rasterize(np.asarray(points, dtype=float), cell_m=cell_m, upward=False)
 
 
-def contact_heights(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
+def first_touch(
+    terrain: HeightMap, under: HeightMap, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Centre-of-mass height at which an object of underside ``under`` (heights relative to its
     centre of mass, its grid's origin relative to the centre of mass) first touches
     ``terrain`` when lowered with its centre of mass over each of ``offsets``.
@@ -233,10 +232,19 @@ def contact_heights(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -
     -------
     z : (k,) float
         Centre-of-mass heights (the sliding maximum of ``T - B``).
+    gap : (k, h, w) float
+        Clearance of every underside cell above the terrain at that height (NaN: no
+        underside).
     """
     window = windows(terrain, under, offsets)
     drop = window - np.where(np.isfinite(under.z), under.z, np.inf)[None]
-    return drop.reshape(len(offsets), -1).max(axis=1)
+    z = drop.reshape(len(offsets), -1).max(axis=1)
+    return z, z[:, None, None] + under.z[None] - window
+
+
+def contact_heights(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
+    """(k,) the centre-of-mass heights of :func:`first_touch`."""
+    return first_touch(terrain, under, offsets)[0]
 
 
 def windows(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
@@ -263,11 +271,6 @@ def gaps(terrain: HeightMap, under: HeightMap, offset: np.ndarray, com_z: float)
     grid, with the object's centre of mass at ``com_z`` over ``offset`` (NaN: no underside)."""
     window = windows(terrain, under, np.asarray(offset).reshape(1, 2))[0]
     return com_z + under.z - window
-
-
-def terrain_under(terrain: HeightMap, under: HeightMap, offset: np.ndarray) -> np.ndarray:
-    """(h, w) terrain heights beneath each cell of the object's grid at ``offset``."""
-    return windows(terrain, under, np.asarray(offset).reshape(1, 2))[0].copy()
 
 
 def cell_offset(terrain: HeightMap, under: HeightMap, com_xy: np.ndarray) -> np.ndarray:

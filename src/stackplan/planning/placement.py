@@ -108,10 +108,6 @@ class Tower:
     interfaces: tuple[Interface, ...]
     friction: float  # the top object's friction coefficient
 
-    @property
-    def empty(self) -> bool:
-        return self.terrain is None
-
 
 @dataclass(frozen=True)
 class Candidate:
@@ -328,7 +324,7 @@ def _screened(
         else:
             terrain = tower.terrain
             gap = heightmap.gaps(terrain, under, offset, com_z).reshape(-1)
-            below = heightmap.terrain_under(terrain, under, offset).reshape(-1)
+            below = com_z + under.z.reshape(-1) - gap  # the terrain under each cell
             ground_cells = below < 0.001
             com_xy = heightmap.com_xy_of(terrain, under, offset[None])[0]
         settled = rest(gap, xy, max_tilt_rad=MAX_TILT_RAD, contact_tol_m=CONTACT_TOL_M)
@@ -444,10 +440,8 @@ def candidates(
             offsets = offsets[_interface_margins(tower, shape.obj.mass_kg, coms) >= MIN_MARGIN_M]
             if len(offsets) == 0:
                 continue
-            z = heightmap.contact_heights(tower.terrain, under, offsets)
+            z, gap = heightmap.first_touch(tower.terrain, under, offsets)
             touches += len(offsets)
-            window = heightmap.windows(tower.terrain, under, offsets)
-            gap = z[:, None, None] + under.z[None] - window
             proxy = _support_proxy(gap, _cell_xy(under))
             best = np.argsort(-proxy, kind="stable")[:per_orientation]
             for k in best:
