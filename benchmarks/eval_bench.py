@@ -62,6 +62,7 @@ from stackplan.planning.paper import (
     PaperParams,
     Trial,
     evaluate_candidate,
+    evaluate_object,
     next_best_pose_search,
     pose_above,
 )
@@ -249,7 +250,7 @@ class RecordingEvaluator(SerialEvaluator):
     """The serial evaluator, keeping every task, its trials and its CPU seconds."""
 
     def __init__(self, params: PaperParams, recording: Recording) -> None:
-        super().__init__(params)
+        super().__init__(params, evaluate_object)
         self.recording = recording
 
     def evaluate(
@@ -437,7 +438,7 @@ def trial_steps(trials: list[Trial]) -> int:
 
 def compare_early(recording: Recording, early: PaperParams, agreement: Agreement) -> None:
     """Re-evaluate every recorded task with ``early`` and compare with the full run."""
-    with SerialEvaluator(early) as evaluator:
+    with SerialEvaluator(early, evaluate_object) as evaluator:
         for tasks, full, seconds in recording.layers:
             quick, quick_seconds = [], []
             for task in tasks:
@@ -550,7 +551,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             runs.append(plan_tower(objects, seed, full, way="serial", evaluator=recorder))
         parallel = replace(full, workers=args.workers)
         runs.append(plan_tower(objects, seed, parallel, way="parallel"))
-        warm = ProcessEvaluator(parallel, workers=args.workers)
+        warm = ProcessEvaluator(parallel, evaluate_object, workers=args.workers)
         warm.warm_up()
         runs.append(
             plan_tower(

@@ -6,7 +6,7 @@
 
 The towers are made, not planned, so that they stand by construction. A base object is put
 on the ground at one of its resting poses (:func:`stackplan.planning.resting.resting_poses`,
-most probable first) and left to settle in a :class:`~stackplan.verify.TowerBuild`; its
+most probable first) and left to settle in a :class:`~stackplan.physics.build.TowerBuild`; its
 settled pose is its target. A taller tower puts the next object (lighter than the base), at
 its most probable resting pose, centred over the previous object's centre of mass just above
 the top of the settled tower's bounding box, lets it settle, and takes the settled poses as
@@ -47,13 +47,12 @@ import numpy as np
 
 from stackplan.assets import ObjectSet, load_object_set
 from stackplan.assets.objectdef import ObjectDef
+from stackplan.physics.build import BuildParams, TowerBuild
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import SimParams
-from stackplan.planning.base import Placement, Status
-from stackplan.planning.planfile import Plan
+from stackplan.planfile import Placement, Plan, Status
 from stackplan.planning.polygons import convex_hull_2d, signed_margin
 from stackplan.planning.resting import resting_poses
-from stackplan.verify import TowerBuild, VerifyParams
 
 STONES = Path("/work/data/stones92")
 DROP_GAP_M = 0.001  # the next object is released this far above the tower's bounding box
@@ -92,7 +91,7 @@ def placements_of(objects: Sequence[ObjectDef], poses: Sequence[Pose]) -> list[P
 def settle(objects: Sequence[ObjectDef], poses: Sequence[Pose], simulation: SimParams):
     """Build the tower nominally with verify's times: its result, each object's support
     (margin mm, tipping tilt deg) as an (n, 2) array, and the top of its bounding box."""
-    with TowerBuild(VerifyParams(), simulation) as build:
+    with TowerBuild(BuildParams(), simulation) as build:
         for placement, obj in zip(placements_of(objects, poses), objects, strict=True):
             build.place(placement, obj)
         build.hold()
@@ -263,7 +262,7 @@ def main() -> int:
                 for t in towers[size]
             ]
             for noise_mm, noise_deg in args.noise:
-                params = judge.VerifyParams(
+                params = judge.BuildParams(
                     noise_mm=noise_mm, noise_deg=noise_deg, trials=args.trials
                 )
                 failed = []

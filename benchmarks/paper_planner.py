@@ -24,9 +24,10 @@ from pathlib import Path
 
 from stackplan.assets import load_object_set
 from stackplan.fileio import atomic_write_json
+from stackplan.physics.build import BuildParams
+from stackplan.planfile import resolve_plan_objects
 from stackplan.planning.api import run_planner
-from stackplan.planning.planfile import resolve_plan_objects
-from stackplan.verify import VerifyParams, verify_plan
+from stackplan.verify import verify_plan
 
 
 def main() -> int:
@@ -54,7 +55,7 @@ def main() -> int:
     object_set = load_object_set(args.objects_dir)
     n_objects = args.objects if args.objects is not None else len(object_set)
     noisy = args.noise_mm > 0 or args.noise_deg > 0
-    verify_params = VerifyParams(
+    verify_params = BuildParams(
         noise_mm=args.noise_mm, noise_deg=args.noise_deg, trials=args.trials
     )
     rows = []
@@ -71,7 +72,7 @@ def main() -> int:
             object_set, planner="greedy", parameters=parameters, seed=seed, n_objects=n_objects
         )
         objects = resolve_plan_objects(plan, object_set)
-        nominal = verify_plan(plan, objects, VerifyParams())
+        nominal = verify_plan(plan, objects, BuildParams())
         rate = None
         if noisy and plan.count:
             rate = verify_plan(plan, objects, verify_params, rng=seed).standing_rate

@@ -29,7 +29,7 @@ from stackplan.cli.plan import parse_param
 from stackplan.errors import ParameterError, StackplanError
 from stackplan.experiments.results import RunRecord, read_results
 from stackplan.fileio import atomic_write_text
-from stackplan.planning.planfile import Plan, load_plan
+from stackplan.planfile import Plan, load_plan
 from stackplan.planning.registry import make_planner
 
 
@@ -44,8 +44,9 @@ def same_steps(a: Plan, b: Plan) -> bool:
 
 def replan(job: tuple[str, RunRecord, dict[str, Any], int, str | None]) -> dict[str, Any]:
     """Plan and verify one run; a process of the pool runs it."""
+    from stackplan.physics.build import BuildParams
     from stackplan.planning.api import run_planner
-    from stackplan.verify import VerifyParams, verify_plan
+    from stackplan.verify import verify_plan
 
     objects_dir, record, changes, trials, recorded_plan = job
     object_set = load_object_set(objects_dir)
@@ -61,7 +62,7 @@ def replan(job: tuple[str, RunRecord, dict[str, Any], int, str | None]) -> dict[
     report = verify_plan(
         plan,
         [object_set.get(p.object_id) for p in plan.placements],
-        VerifyParams(noise_mm=2.0, noise_deg=2.0, trials=trials),
+        BuildParams(noise_mm=2.0, noise_deg=2.0, trials=trials),
         rng=record.verify_seed,
     )
     return {

@@ -1,8 +1,8 @@
 """How much the rest exit of noisy builds (``rest_speed_mm_s`` of
-:func:`stackplan.verify.build_stands`, which the ``contact`` planner's checks use) saves, and how
-often it changes a verdict: every partial tower of the given plans is built ``--builds`` times
-with placement errors, once with verify's full settling times and once moving on at rest, with
-the same errors both ways.
+:func:`~stackplan.physics.build.build_stands`, which the ``contact`` planner's checks use)
+saves, and how often it changes a verdict: every partial tower of the given plans is built
+``--builds`` times with placement errors, once with verify's full settling times and once
+moving on at rest, with the same errors both ways.
 
     python benchmarks/rest_exit.py OBJECTS_DIR PLAN.json [PLAN.json ...] [--builds 3]
         [--noise 2.5] [--rest-speed 1.0] [--seed 0]
@@ -22,9 +22,9 @@ import numpy as np
 
 from stackplan.assets import load_object_set
 from stackplan.errors import StackplanError
+from stackplan.physics.build import BuildParams, build_stands, placement_errors
 from stackplan.physics.world import SimParams
-from stackplan.planning.planfile import load_plan, resolve_plan_objects
-from stackplan.verify import VerifyParams, build_stands, placement_errors
+from stackplan.planfile import load_plan, resolve_plan_objects
 
 
 def main() -> int:
@@ -42,7 +42,7 @@ def main() -> int:
         stones = [resolve_plan_objects(plan, object_set, source=str(path)) for path, plan in plans]
         if args.builds < 1 or args.noise < 0 or args.rest_speed <= 0:
             raise StackplanError("need --builds >= 1, --noise >= 0 and --rest-speed > 0")
-        noisy = VerifyParams(noise_mm=args.noise, noise_deg=args.noise, trials=args.builds)
+        noisy = BuildParams(noise_mm=args.noise, noise_deg=args.noise, trials=args.builds)
     except StackplanError as exc:
         parser.exit(2, f"rest_exit: error: {exc}\n")
     rng = np.random.default_rng(args.seed)

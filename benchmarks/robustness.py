@@ -27,8 +27,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from stackplan.errors import StackplanError
-from stackplan.planning.planfile import load_plan, load_plan_objects
-from stackplan.verify import VerifyParams, verify_plan
+from stackplan.physics.build import BuildParams
+from stackplan.planfile import load_plan, load_plan_objects
+from stackplan.verify import verify_plan
 
 ROBUST = 0.9
 
@@ -49,7 +50,7 @@ def plan_files(paths: list[Path]) -> list[Path]:
 
 
 def judge(
-    path: Path, params: VerifyParams, seed: int, robust_count: bool = False
+    path: Path, params: BuildParams, seed: int, robust_count: bool = False
 ) -> tuple[int, bool, int, int | None]:
     """``path``'s plan: its object count, whether it stands nominally, in how many of
     ``params.trials`` noisy builds it stands (as ``stackplan verify --seed seed``) and, with
@@ -89,7 +90,7 @@ def main() -> int:
     try:
         if args.trials < 1 or args.workers < 1 or args.seed < 0:
             raise StackplanError("--trials and --workers must be >= 1, --seed >= 0")
-        params = VerifyParams(noise_mm=args.noise_mm, noise_deg=args.noise_deg, trials=args.trials)
+        params = BuildParams(noise_mm=args.noise_mm, noise_deg=args.noise_deg, trials=args.trials)
         paths = plan_files(args.plans)
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             futures = [

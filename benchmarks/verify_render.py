@@ -26,10 +26,10 @@ import trimesh
 from stackplan.assets import ObjectSet, load_object_set, write_convex_set
 from stackplan.export import export_tower
 from stackplan.physics import Pose, World
-from stackplan.planning.base import Placement, Status
-from stackplan.planning.planfile import Plan
+from stackplan.physics.build import BuildParams, placement_errors
+from stackplan.planfile import Placement, Plan, Status
 from stackplan.render import RenderParams, render_build, render_plan
-from stackplan.verify import VerifyParams, placement_errors, verify_plan
+from stackplan.verify import verify_plan
 
 
 def plan_of(object_set: ObjectSet, poses: list[Pose], height: float) -> Plan:
@@ -74,9 +74,9 @@ def seconds(work) -> float:
 
 
 def measure(label: str, plan: Plan, objects: list) -> str:
-    full = seconds(lambda: verify_plan(plan, objects, VerifyParams()))
-    convex = seconds(lambda: verify_plan(plan, objects, VerifyParams(definition="convex")))
-    noisy = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=1)
+    full = seconds(lambda: verify_plan(plan, objects, BuildParams()))
+    convex = seconds(lambda: verify_plan(plan, objects, BuildParams(definition="convex")))
+    noisy = BuildParams(noise_mm=2.0, noise_deg=1.0, trials=1)
     trial = seconds(lambda: verify_plan(plan, objects, noisy, rng=0)) - full
     png = seconds(lambda: render_plan(plan, objects, RenderParams()))
     gif = seconds(lambda: render_build(plan, objects, RenderParams()))
@@ -94,7 +94,7 @@ def main() -> None:
     parser.add_argument("--objects", type=Path, default=None, help="also an objects set")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
-    placement_errors(1, VerifyParams(noise_mm=1.0), np.random.default_rng(0))  # warm imports
+    placement_errors(1, BuildParams(noise_mm=1.0), np.random.default_rng(0))  # warm imports
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     print(
         f"{'tower':<28} {'objects':>7} {'verify s':>9} {'convex s':>11} {'trial s':>9} "

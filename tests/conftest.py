@@ -92,8 +92,7 @@ def make_plan():
     ``make_plan(object_set, [(id, pose), ...])``; the plan records the set's root and hashes
     like a planner's plan, so it can be saved, loaded and verified.
     """
-    from stackplan.planning.base import Placement, Status
-    from stackplan.planning.planfile import Plan
+    from stackplan.planfile import Placement, Plan, Status
 
     def build(object_set: ObjectSet, steps, *, planner: str = "manual", seed: int = 0) -> Plan:
         placements = []

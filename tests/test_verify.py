@@ -8,21 +8,18 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.errors import ParameterError, PlanFileError
 from stackplan.physics import Pose
-from stackplan.physics.world import SimParams
-from stackplan.planning.base import Placement
-from stackplan.planning.resting import resting_poses
-from stackplan.verify import (
+from stackplan.physics.build import (
     SPEED_WINDOW_S,
+    BuildParams,
     TowerBuild,
-    VerifyParams,
-    build_stands,
-    count_falls,
     placement_errors,
-    simulation_from_plan,
-    verify_plan,
 )
+from stackplan.physics.world import SimParams
+from stackplan.planfile import Placement
+from stackplan.planning.resting import resting_poses
+from stackplan.verify import simulation_from_plan, verify_plan
 
-NOISE = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=6)
+NOISE = BuildParams(noise_mm=2.0, noise_deg=1.0, trials=6)
 
 
 def objects_of(plan, object_set):
@@ -134,7 +131,7 @@ def test_a_stone_rocking_in_place_stands(rock_set):
     rest = resting_poses(rock.load_mesh())[0]
     pose = Pose.from_rotation([0.0, 0.0, rest.com_height_m], rest.rotation)
     error = ([0.0053, 0.0002, 0.0], Rotation.from_rotvec(np.radians([0.1, -3.4, 3.8])))
-    params = VerifyParams()
+    params = BuildParams()
     with TowerBuild(params, SimParams(), nominal=False) as build:
         build.place(Placement(rock.id, pose, 0.0, 0.0, 0.0), rock, (np.array(error[0]), error[1]))
         build.hold()
@@ -180,7 +177,7 @@ def test_a_ball_that_keeps_rolling_is_moving(make_set, make_plan):
     assert ramp.stands
     assert ball.failure == "fell"  # it rolled down the ramp and on, over the ground
     # with limits on how far it went out of the way, only its motion at the end is left
-    free = VerifyParams(displacement_mm=1e4, rotation_deg=180.0)
+    free = BuildParams(displacement_mm=1e4, rotation_deg=180.0)
     ramp, ball = verify_plan(plan, objects, free).objects
     assert ramp.stands
     assert ball.failure == "moving"
@@ -190,7 +187,7 @@ def test_a_ball_that_keeps_rolling_is_moving(make_set, make_plan):
 def test_a_box_that_slid_and_stopped_is_not_moving_with_or_without_a_rest_exit(make_set, make_plan):
     plan, objects = slope_and_cube(make_set, make_plan)
     # the cube slides off during the hold and lands on the ground: where it ends is not judged
-    params = VerifyParams(settle_s=0.1, displacement_mm=1e4, rotation_deg=180.0)
+    params = BuildParams(settle_s=0.1, displacement_mm=1e4, rotation_deg=180.0)
     for rest_speed_mm_s in (0.0, 1.0):  # a hold cut short once it rests measures that calm
         with TowerBuild(params, SimParams(), rest_speed_mm_s=rest_speed_mm_s) as build:
             for placement, obj in zip(plan.placements, objects, strict=True):
@@ -201,21 +198,6 @@ def test_a_box_that_slid_and_stopped_is_not_moving_with_or_without_a_rest_exit(m
         assert cube.failure == "off tower"  # not "moving": it has stopped
         assert cube.displacement_mm > 50.0
         assert cube.final_speed_mm_s < 1.0
-
-
-def test_a_rewind_restores_the_speeds_measured_at_the_mark(box_set, box_stack_plan):
-    plan = box_stack_plan([0.0, 0.03, 0.0])
-    objects = objects_of(plan, box_set)
-    with TowerBuild(VerifyParams(), SimParams()) as build:
-        build.place(plan.placements[0], objects[0])
-        build.place(plan.placements[1], objects[1])
-        marked = [m.final_speed_mm_s for m in build.result().motions]
-        mark = build.mark()
-        build.place(plan.placements[2], objects[2])
-        build.hold()
-        build.rewind(mark)
-        assert [m.final_speed_mm_s for m in build.result().motions] == pytest.approx(marked)
-        build.forget(mark)
 
 
 @pytest.mark.parametrize(("sunk_mm", "failure"), [(5.0, None), (15.0, "inside")])
@@ -247,7 +229,7 @@ def test_noise_keeps_a_centred_stack_standing(box_set, box_stack_plan):
 def test_noise_topples_a_marginal_overhang_sometimes(box_set, box_stack_plan):
     # centre of mass 3 mm inside the edge: stands as planned, not with 3 mm placement errors
     plan = box_stack_plan([0.0, 0.047])
-    params = VerifyParams(noise_mm=3.0, noise_deg=1.0, trials=8)
+    params = BuildParams(noise_mm=3.0, noise_deg=1.0, trials=8)
     report = verify_plan(plan, objects_of(plan, box_set), params, rng=0)
     assert report.stands
     assert report.standing_rate < 1.0
@@ -258,7 +240,7 @@ def test_noise_topples_a_marginal_overhang_sometimes(box_set, box_stack_plan):
 def test_same_seed_same_report_and_errors_follow_the_generator(box_set, box_stack_plan):
     plan = box_stack_plan([0.0, 0.04])
     objects = objects_of(plan, box_set)
-    params = VerifyParams(noise_mm=3.0, noise_deg=2.0, trials=3)
+    params = BuildParams(noise_mm=3.0, noise_deg=2.0, trials=3)
     first = verify_plan(plan, objects, params, rng=5).to_dict()
     second = verify_plan(plan, objects, params, rng=5).to_dict()
     first.pop("seconds"), second.pop("seconds")
@@ -271,7 +253,7 @@ def test_same_seed_same_report_and_errors_follow_the_generator(box_set, box_stac
 
 def test_report_is_one_json_object_with_stands_and_standing_rate(box_set, box_stack_plan):
     plan = box_stack_plan([0.0, 0.0])
-    params = VerifyParams(noise_mm=1.0, trials=2)
+    params = BuildParams(noise_mm=1.0, trials=2)
     data = json.loads(
         json.dumps(verify_plan(plan, objects_of(plan, box_set), params, rng=0).to_dict())
     )
@@ -299,11 +281,11 @@ def test_bad_calls_raise_parameter_errors(box_set, box_stack_plan):
     with pytest.raises(ParameterError, match="was given definition"):
         verify_plan(plan, objects[::-1])
     with pytest.raises(ParameterError, match="displacement_mm must be a positive number"):
-        VerifyParams(displacement_mm=0.0)
+        BuildParams(displacement_mm=0.0)
     with pytest.raises(ParameterError, match="trials must be an integer >= 1"):
-        VerifyParams(trials=0)
+        BuildParams(trials=0)
     with pytest.raises(ParameterError, match="definition must be"):
-        VerifyParams(definition="mesh")
+        BuildParams(definition="mesh")
 
 
 def test_simulation_parameters_come_from_the_plan(box_stack_plan):
@@ -325,81 +307,3 @@ def test_verify_reads_the_plans_simulation_once(box_set, box_stack_plan, caplog)
     broken = dataclasses.replace(plan, simulation={"time_step_s": -1.0})
     with pytest.raises(PlanFileError, match=r"^p\.json: bad simulation parameters"):
         verify_plan(broken, objects_of(broken, box_set), source="p.json")
-
-
-def test_counting_falls_stops_at_the_first_fall_past_those_allowed():
-    made = []
-
-    def builds(verdicts):
-        for verdict in verdicts:
-            made.append(verdict)
-            yield verdict
-
-    assert count_falls(builds([True, False, True, False]), allowed=2) == 2
-    made.clear()
-    assert count_falls(builds([False, True, False, True, True]), allowed=1) is None
-    assert made == [False, True, False]  # the builds after the deciding fall are not made
-    assert count_falls([], allowed=0) == 0
-
-
-def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan):
-    boxes = list(box_set)
-    centred = box_stack_plan([0.0, 0.0, 0.0])
-    hanging = box_stack_plan([0.0, 0.0, 0.07])
-    params, sim = VerifyParams(), SimParams()
-    assert build_stands(centred.placements, boxes[:3], params, sim)
-    assert not build_stands(hanging.placements, boxes[:3], params, sim)
-    noisy = VerifyParams(noise_mm=2.0, noise_deg=1.0, trials=1)
-    errors = placement_errors(3, noisy, np.random.default_rng(0))
-    assert build_stands(centred.placements, boxes[:3], noisy, sim, errors=errors)
-
-
-def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
-    box_set, box_stack_plan, monkeypatch
-):
-    """The noisy screen's rest exit: a standing tower is judged standing in fewer steps, and
-    a tower that falls is still judged fallen."""
-    from stackplan.physics.world import World
-
-    boxes = list(box_set)
-    centred = box_stack_plan([0.0, 0.0, 0.0])
-    hanging = box_stack_plan([0.0, 0.0, 0.07])
-    params, sim = VerifyParams(), SimParams()
-    steps = []
-    real_step = World.step
-
-    def counted(self, n=1):
-        steps.append(n)
-        real_step(self, n)
-
-    monkeypatch.setattr(World, "step", counted)
-    assert build_stands(centred.placements, boxes[:3], params, sim)
-    full = sum(steps)
-    steps.clear()
-    assert build_stands(centred.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
-    assert sum(steps) < 0.5 * full
-    assert not build_stands(hanging.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
-
-
-def test_a_rewound_build_is_the_build_it_was_marked_at(box_set, box_stack_plan):
-    boxes = list(box_set)
-    plan = box_stack_plan([0.0, 0.0, 0.07])  # the third box hangs off and falls
-    with TowerBuild(VerifyParams(), SimParams(), rest_speed_mm_s=1.0) as build:
-        assert build.place(plan.placements[0], boxes[0])
-        assert build.place(plan.placements[1], boxes[1])
-        mark = build.mark()
-        before = build.result()
-        assert not build.place(plan.placements[2], boxes[2])
-        assert len(build) == 3 and not build.stands()
-        build.rewind(mark)
-        assert len(build) == 2 and len(build.world.bodies) == 2
-        after = build.result()
-        assert build.stands()
-        for a, b in zip(before.poses, after.poses, strict=True):
-            np.testing.assert_allclose(a.position, b.position, atol=1e-9)
-        assert [m.displacement_mm for m in after.motions] == [
-            m.displacement_mm for m in before.motions
-        ]
-        # the rewound build goes on like any other: a centred third box stands
-        centred = box_stack_plan([0.0, 0.0, 0.0])
-        assert build.place(centred.placements[2], boxes[2]) and build.hold()

@@ -19,7 +19,7 @@ import trimesh
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import GeometryError, ParameterError
 from stackplan.fileio import atomic_write_bytes
-from stackplan.planning.planfile import Plan
+from stackplan.planfile import Plan
 from stackplan.render import color_of
 
 ROOT_NODE = "world"

@@ -27,7 +27,7 @@ from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_bytes
 from stackplan.physics.camera import Camera, Lighting, add_floor, capture, set_color
 from stackplan.physics.world import Body, World
-from stackplan.planning.planfile import Plan
+from stackplan.planfile import Plan
 
 #: Object colours, in plan order (cycled): muted, distinguishable, print-friendly.
 PALETTE: tuple[tuple[float, float, float], ...] = (

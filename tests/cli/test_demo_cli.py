@@ -7,8 +7,8 @@ from PIL import Image
 
 import stackplan.cli.demo as demo
 from stackplan.cli.main import main
+from stackplan.planfile import load_plan
 from stackplan.planning.api import run_planner
-from stackplan.planning.planfile import load_plan
 
 
 @pytest.fixture

@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from stackplan.cli.main import main
-from stackplan.planning.planfile import load_plan
+from stackplan.planfile import load_plan
 from stackplan.planning.registry import make_planner
 
 #: The paper's planner with short simulations.

@@ -11,7 +11,7 @@ import trimesh
 from PIL import Image
 
 from stackplan.cli.main import main
-from stackplan.planning.planfile import save_plan
+from stackplan.planfile import save_plan
 
 
 @pytest.fixture

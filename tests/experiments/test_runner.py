@@ -16,8 +16,8 @@ from stackplan.experiments.config import PlannerEntry, SweepConfig
 from stackplan.experiments.executors import PoolExecutor, RayExecutor, SerialExecutor
 from stackplan.experiments.results import read_results
 from stackplan.experiments.runner import RunFailedError, run_sweep
+from stackplan.planfile import load_plan
 from stackplan.planning.paper import GreedyPlanner
-from stackplan.planning.planfile import load_plan
 
 #: Small planner settings so that a run takes a fraction of a second.
 FAST = {"n_samples": 2, "lambda_steps": 120, "valid_max_steps": 400, "cost_steps": 60}

@@ -95,8 +95,10 @@ def test_the_union_of_two_parts_keeps_their_outer_surface_only():
     right.apply_translation([0.05, 0, 0])
     points = heightmap.union_surface_points([left, right], spacing_m=CELL)
     # the face the two parts share (x = 0) is inside the union: no point on it but its rim
-    on_shared = (np.abs(points[:, 0]) < 1e-9) & (np.abs(points[:, 1]) < 0.049) & (
-        np.abs(points[:, 2]) < 0.049
+    on_shared = (
+        (np.abs(points[:, 0]) < 1e-9)
+        & (np.abs(points[:, 1]) < 0.049)
+        & (np.abs(points[:, 2]) < 0.049)
     )
     assert not on_shared.any()
     # the union's top is covered as one 20 x 10 cm face

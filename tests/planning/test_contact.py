@@ -7,10 +7,11 @@ import pytest
 import trimesh
 
 from stackplan.errors import ParameterError
+from stackplan.physics.build import BuildParams, TowerBuild
 from stackplan.planning.api import run_planner
-from stackplan.planning.contact import ContactParams
+from stackplan.planning.contact import ContactParams, ContactPlanner
 from stackplan.planning.placement import PROUD_M, candidates, shape_of, tower_of
-from stackplan.verify import VerifyParams, verify_plan
+from stackplan.verify import verify_plan
 
 
 def test_a_box_on_a_box_is_offered_face_to_face_at_the_right_height(make_set):
@@ -45,7 +46,7 @@ def test_it_stacks_boxes_into_a_tower_that_stands_in_verify(box_set, quick_conta
     assert plan.count == 4
     heights = [p.pose.position[2] for p in plan.placements]
     assert np.all(np.diff(heights) == pytest.approx(0.05, abs=0.004))  # one on the other
-    report = verify_plan(plan, [box_set.get(p.object_id) for p in plan.placements], VerifyParams())
+    report = verify_plan(plan, [box_set.get(p.object_id) for p in plan.placements], BuildParams())
     assert report.stands
 
 
@@ -88,3 +89,22 @@ def test_a_beam_keeps_several_towers_and_still_stacks_the_boxes(box_set, quick_c
 def test_bad_parameters_get_one_line_naming_the_parameter(values, message):
     with pytest.raises(ParameterError, match=message):
         ContactParams(**values)
+
+
+def test_the_search_builds_its_checks_with_the_judge_it_is_given(box_set, quick_contact):
+    refused = "box1"
+
+    class Refuses(TowerBuild):
+        """A judge under which ``refused`` falls wherever it goes."""
+
+        def place(self, placement, obj, error=None):
+            return super().place(placement, obj, error) and obj.id != refused
+
+    boxes = [box_set.get(i) for i in ("box0", "box1", "box2")]
+    params = ContactParams(**quick_contact)
+    judged = ContactPlanner(params, builder=Refuses).plan(boxes, rng=np.random.default_rng(0))
+    plain = ContactPlanner(params).plan(boxes, rng=np.random.default_rng(0))
+    assert refused in [p.object_id for p in plain.placements]
+    assert [p.object_id for p in judged.placements] == [
+        p.object_id for p in plain.placements if p.object_id != refused
+    ]

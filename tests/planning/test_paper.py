@@ -12,8 +12,8 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.errors import InputFileError, ParameterError
 from stackplan.physics import Pose, World
+from stackplan.planfile import Status
 from stackplan.planning.api import run_planner
-from stackplan.planning.base import Status
 from stackplan.planning.paper import (
     GreedyPlanner,
     PaperParams,

@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 from stackplan.cli.main import main
 from stackplan.errors import ParameterError
 from stackplan.physics import Pose, SimParams, World
+from stackplan.planfile import load_plan
 from stackplan.planning.api import run_planner
 from stackplan.planning.paper import (
     PaperParams,
@@ -39,7 +40,6 @@ from stackplan.planning.parallel import (
     make_evaluator,
     resolve_workers,
 )
-from stackplan.planning.planfile import load_plan
 from stackplan.planning.stack import Candidate, Level, Stack, ground_support
 from stackplan.planning.support import SupportPolygon
 
@@ -182,11 +182,11 @@ def test_parallel_evaluation_gives_the_serial_trials_and_plan(make_set):
         for levels in ((), (_box_level(box),))
         for obj in objects.objects[1:]
     ]
-    with SerialEvaluator(FAST) as serial:
+    with SerialEvaluator(FAST, evaluate_object) as serial:
         expected = serial.evaluate(tasks)
     seen = []
     params = dataclasses.replace(FAST, n_samples=3, workers=2)
-    with ProcessEvaluator(params, workers=2) as parallel:
+    with ProcessEvaluator(params, evaluate_object, workers=2) as parallel:
         parallel.warm_up()
         got = parallel.evaluate(tasks, on_trial=lambda i, t: seen.append(i))
         backwards = parallel.evaluate(tasks[::-1])
@@ -242,7 +242,7 @@ def test_workers_are_checked():
         PaperParams(settle_steps=0)
     with pytest.raises(ParameterError, match="settle_speed_m_s must be a positive number"):
         PaperParams(settle_speed_m_s=0.0)
-    with make_evaluator(PaperParams()) as evaluator:
+    with make_evaluator(PaperParams(), evaluate_object) as evaluator:
         assert isinstance(evaluator, SerialEvaluator)
         with pytest.raises(ParameterError, match="evaluator was made with other planner"):
             next_best_pose_search(
@@ -372,9 +372,9 @@ def test_early_stop_agrees_on_every_ground_candidate_of_generated_rocks(rock_set
         ObjectTask((), o, (sample_orientation(rng), sample_orientation(rng)))
         for o in _gripping(rock_set)
     ]
-    with SerialEvaluator(full, simulation=EARLY_SIM) as serial:
+    with SerialEvaluator(full, evaluate_object, simulation=EARLY_SIM) as serial:
         expected = serial.evaluate(tasks)
-    with SerialEvaluator(early, simulation=EARLY_SIM) as serial:
+    with SerialEvaluator(early, evaluate_object, simulation=EARLY_SIM) as serial:
         got = serial.evaluate(tasks)
     pairs = [(a, b) for x, y in zip(expected, got, strict=True) for a, b in zip(x, y, strict=True)]
     assert [bool(a.validity) for a, _ in pairs] == [bool(b.validity) for _, b in pairs]

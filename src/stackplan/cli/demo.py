@@ -25,8 +25,9 @@ from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import InputFileError, ParameterError
 from stackplan.export import export_tower
 from stackplan.fileio import atomic_directory, atomic_write_json, atomic_write_text
+from stackplan.physics.build import BuildParams
+from stackplan.planfile import save_plan
 from stackplan.planning.api import run_planner
-from stackplan.planning.planfile import save_plan
 from stackplan.planning.progress import TqdmProgress
 from stackplan.planning.registry import DEFAULT_PLANNER
 from stackplan.preprocess import PreprocessEvent, demo_objects
@@ -38,7 +39,7 @@ from stackplan.render import (
     write_gif,
     write_png,
 )
-from stackplan.verify import VerifyParams, verify_plan
+from stackplan.verify import verify_plan
 
 DEFAULT_OUT = Path("stackplan-demo")
 #: The demo verifies as the benchmark does: nominally, then 10 builds with 2 mm / 2 degree
@@ -76,7 +77,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_dataclass_arguments(
         parser.add_argument_group("verification (--noise-mm 0 --noise-deg 0: nominal only)"),
-        VerifyParams,
+        BuildParams,
         defaults=VERIFY_DEFAULTS,
     )
     parser.set_defaults(func=run)
@@ -146,7 +147,7 @@ def summary_lines(data: dict[str, Any], stages: list[tuple[str, float, str]]) ->
 def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
-    verify_params = dataclass_from_args(VerifyParams, args, defaults=VERIFY_DEFAULTS)
+    verify_params = dataclass_from_args(BuildParams, args, defaults=VERIFY_DEFAULTS)
     render_params = RenderParams()
     out: Path = args.out
     _check_out(out)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from stackplan.errors import ParameterError
 from stackplan.export import export_tower
-from stackplan.planning.planfile import load_plan, load_plan_objects
+from stackplan.planfile import load_plan, load_plan_objects
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -13,9 +13,9 @@ from stackplan.assets import load_object_set
 from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.physics.world import SimParams
+from stackplan.planfile import save_plan
 from stackplan.planning.api import run_planner
 from stackplan.planning.paper import PaperParams
-from stackplan.planning.planfile import save_plan
 from stackplan.planning.progress import TqdmProgress
 from stackplan.planning.registry import DEFAULT_PLANNER, planner_names
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
-from stackplan.planning.planfile import load_plan, load_plan_objects
+from stackplan.planfile import load_plan, load_plan_objects
 from stackplan.render import (
     RenderParams,
     plan_metadata,

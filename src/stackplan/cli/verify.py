@@ -15,8 +15,9 @@ from tqdm import tqdm
 from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_json, dumps_json
-from stackplan.planning.planfile import load_plan, load_plan_objects
-from stackplan.verify import VerifyParams, VerifyReport, verify_plan
+from stackplan.physics.build import BuildParams
+from stackplan.planfile import load_plan, load_plan_objects
+from stackplan.verify import VerifyReport, verify_plan
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
     parser.add_argument("--out", type=Path, default=None, help="also write the report here")
     parser.add_argument("--check", action="store_true", help="exit 1 when the tower does not stand")
-    add_dataclass_arguments(parser.add_argument_group("verification"), VerifyParams)
+    add_dataclass_arguments(parser.add_argument_group("verification"), BuildParams)
     parser.set_defaults(func=run)
 
 
@@ -77,7 +78,7 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    params = dataclass_from_args(VerifyParams, args)
+    params = dataclass_from_args(BuildParams, args)
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     plan = load_plan(args.plan)

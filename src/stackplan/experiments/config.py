@@ -22,7 +22,7 @@ TOML layout (every table but ``[sweep]`` is optional)::
     n_samples = [5, 10, 20, 30]
 
     [simulation]             # fields of stackplan.physics.SimParams
-    [verify]                 # fields of stackplan.verify.VerifyParams
+    [verify]                 # fields of stackplan.physics.build.BuildParams
 
 Every problem raises :class:`~stackplan.errors.ConfigError` with one line naming the file and
 the key, for example ``fig3.toml: grid.n_samples[2]: expected an int, float, string or bool``.
@@ -100,7 +100,7 @@ class SweepConfig:
     simulation : SimParams
         Physics parameters of every run.
     verify : dict
-        Fields of :class:`stackplan.verify.VerifyParams` (checked by :meth:`verify_params`).
+        Fields of :class:`stackplan.physics.build.BuildParams` (checked by :meth:`verify_params`).
     source : str
         Where the configuration came from (a file path or ``"flags"``), for messages.
     """
@@ -172,11 +172,11 @@ class SweepConfig:
             cells.append(cell)
         return cells
 
-    def verify_params(self):  # -> stackplan.verify.VerifyParams
+    def verify_params(self):  # -> stackplan.physics.build.BuildParams
         """The verification parameters, checked (imports :mod:`stackplan.verify` on use)."""
-        from stackplan.verify import VerifyParams
+        from stackplan.physics.build import BuildParams
 
-        return _dataclass_from_table(VerifyParams, self.verify, f"{self.source}: verify")
+        return _dataclass_from_table(BuildParams, self.verify, f"{self.source}: verify")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form (the layout of the TOML file)."""

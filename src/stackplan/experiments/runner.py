@@ -58,7 +58,7 @@ class RunTask:
     object_ids : tuple of str
         This run's subset.
     simulation : SimParams
-    verify : VerifyParams
+    verify : BuildParams
     """
 
     run_key: str
@@ -301,8 +301,8 @@ def _worker_objects(root: str, manifest_sha256: str) -> ObjectSet:
 def execute_run(task: RunTask) -> RunOutcome:
     """Plan and verify one run; never raises for a failed run (the error comes back as data)."""
     try:
+        from stackplan.planfile import resolve_plan_objects
         from stackplan.planning.api import run_planner
-        from stackplan.planning.planfile import resolve_plan_objects
         from stackplan.verify import verify_plan
 
         started = time.perf_counter()

@@ -1,4 +1,4 @@
-"""One call from an objects set to a complete :class:`~stackplan.planning.planfile.Plan`.
+"""One call from an objects set to a complete :class:`~stackplan.planfile.Plan`.
 
 :func:`run_planner` is what the CLI, the demo and the experiment runner call: it picks the
 objects (all, given ids, or a random subset drawn with the seed), builds the named planner,
@@ -18,8 +18,8 @@ from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
 from stackplan.paramcheck import is_integer
 from stackplan.physics.world import SimParams
+from stackplan.planfile import Plan
 from stackplan.planning.base import PlanResult, ProgressCallback
-from stackplan.planning.planfile import Plan
 from stackplan.planning.registry import DEFAULT_PLANNER, make_planner
 from stackplan.planning.stack import tower_height_m
 

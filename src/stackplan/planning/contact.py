@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -41,15 +41,10 @@ import numpy as np
 from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
+from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
 from stackplan.physics.world import SimParams
-from stackplan.planning.base import (
-    LayerRecord,
-    Placement,
-    PlanResult,
-    ProgressCallback,
-    ProgressEvent,
-    Status,
-)
+from stackplan.planfile import LayerRecord, Placement, Status
+from stackplan.planning.base import PlanResult, ProgressCallback, ProgressEvent
 from stackplan.planning.placement import (
     CONTACT_TOL_M,
     Candidate,
@@ -60,13 +55,17 @@ from stackplan.planning.placement import (
     shape_of,
     tower_of,
 )
-from stackplan.verify import TowerBuild, VerifyParams, build_stands, placement_errors
 
 log = logging.getLogger(__name__)
 
 #: The search's builds move on once every object is slower than this (mm/s); the final
 #: confirmation runs verify's full times.
 REST_SPEED_MM_S = 5.0
+
+#: The judge the search builds its checks with: ``builder(params, simulation, nominal=...,
+#: rest_speed_mm_s=...)`` gives a :class:`~stackplan.physics.build.TowerBuild` (or anything that
+#: places, holds and says whether it stands as one does).
+Builder = Callable[..., TowerBuild]
 
 
 @dataclass(frozen=True)
@@ -138,11 +137,18 @@ class ContactPlanner:
 
     name = "contact"
 
-    def __init__(self, params: ContactParams | None = None, *, simulation: SimParams | None = None):
+    def __init__(
+        self,
+        params: ContactParams | None = None,
+        *,
+        simulation: SimParams | None = None,
+        builder: Builder = TowerBuild,
+    ):
         self.params = params or ContactParams()
         self.simulation = simulation or SimParams()
-        self.judge = VerifyParams()
-        self.noise = VerifyParams(noise_mm=self.params.noise_mm, noise_deg=self.params.noise_deg)
+        self.builder = builder
+        self.judge = BuildParams()
+        self.noise = BuildParams(noise_mm=self.params.noise_mm, noise_deg=self.params.noise_deg)
 
     def parameters(self) -> dict[str, Any]:
         return asdict(self.params)
@@ -153,7 +159,7 @@ class ContactPlanner:
         self, node: _Node, errors: Sequence[tuple[np.ndarray, Any]] | None = None
     ) -> TowerBuild:
         """A build of ``node``'s tower from the ground up, nominal or with ``errors``."""
-        build = TowerBuild(
+        build = self.builder(
             self.noise if errors else self.judge,
             self.simulation,
             nominal=errors is None,
@@ -237,6 +243,25 @@ class ContactPlanner:
                 return None
         return _Child(node, candidate, placement, tuple(errors))
 
+    def _stands(
+        self,
+        placements: Sequence[Placement],
+        objects: Sequence[ObjectDef],
+        errors: Sequence[tuple[np.ndarray, Any]] | None = None,
+    ) -> bool:
+        """Does the tower stand when built from the ground up: nominally as verify builds it
+        (full times), or with ``errors``, moving on once at rest? Stops at the first fall."""
+        with self.builder(
+            self.noise if errors else self.judge,
+            self.simulation,
+            nominal=errors is None,
+            rest_speed_mm_s=REST_SPEED_MM_S if errors else 0.0,
+        ) as build:
+            for index, (placement, obj) in enumerate(zip(placements, objects, strict=True)):
+                if not build.place(placement, obj, None if errors is None else errors[index]):
+                    return False
+            return build.hold() and build.stands()
+
     def _confirm(self, node: _Node, rng: np.random.Generator) -> tuple[_Node, list[int]]:
         """Drop top stones until the tower stands in 9 of 10 of ``confirm_trials`` noisy builds
         from the ground up (and nominally). Returns the node kept and the counts dropped at."""
@@ -245,19 +270,12 @@ class ContactPlanner:
         placements, objects = list(node.placements), list(node.objects)
         allowed = p.confirm_trials // 10
         while placements:
-            ok = build_stands(placements, objects, self.judge, self.simulation)
+            ok = self._stands(placements, objects)
             if ok and p.confirm_trials:
                 falls = 0
                 for child in rng.spawn(p.confirm_trials):
                     errors = placement_errors(len(placements), self.noise, child)
-                    if not build_stands(
-                        placements,
-                        objects,
-                        self.noise,
-                        self.simulation,
-                        errors=errors,
-                        rest_speed_mm_s=REST_SPEED_MM_S,
-                    ):
+                    if not self._stands(placements, objects, errors):
                         falls += 1
                         if falls > allowed:
                             ok = False

@@ -26,14 +26,8 @@ from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import Body, SimParams, World
-from stackplan.planning.base import (
-    LayerRecord,
-    Placement,
-    PlanResult,
-    ProgressCallback,
-    ProgressEvent,
-    Status,
-)
+from stackplan.planfile import LayerRecord, Placement, Status
+from stackplan.planning.base import PlanResult, ProgressCallback, ProgressEvent
 from stackplan.planning.parallel import (
     ObjectEvaluator,
     ObjectTask,
@@ -698,7 +692,7 @@ def search_layer(
             )
 
     if evaluator is None:
-        with SerialEvaluator(params, world=world) as serial:
+        with SerialEvaluator(params, evaluate_object, world=world) as serial:
             results = serial.evaluate(tasks, on_trial=report)
     else:
         results = evaluator.evaluate(tasks, on_trial=report)
@@ -764,7 +758,7 @@ def next_best_pose_search(
     if evaluator is not None and replace(evaluator.params, workers=params.workers) != params:
         raise ParameterError("the evaluator was made with other planner parameters")
     if evaluator is None:
-        with make_evaluator(params, simulation=simulation) as own:
+        with make_evaluator(params, evaluate_object, simulation=simulation) as own:
             return next_best_pose_search(
                 objects,
                 rng=rng,

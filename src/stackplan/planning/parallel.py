@@ -2,10 +2,12 @@
 
 The paper's search (:mod:`stackplan.planning.paper`) tests ``n_samples`` poses of every
 remaining object per layer. One object's candidates are one task (:class:`ObjectTask`): the
-stack, the object and the orientations already drawn. :func:`~stackplan.planning.paper.
-evaluate_object` evaluates a task in an emptied world, so its result depends on the task alone,
-not on the process that runs it or on what that process evaluated before. The orientations are
-drawn in the parent, in the serial loop's order, before any task runs. Together these make a
+stack, the object and the orientations already drawn. The search hands the evaluators its
+function that evaluates a task (:data:`EvaluateObject`, the paper's
+:func:`~stackplan.planning.paper.evaluate_object`); it runs in an emptied world, so its result
+depends on the task alone, not on the process that runs it or on what that process evaluated
+before. The orientations are drawn in the parent, in the serial loop's order, before any task
+runs. Together these make a
 parallel layer give exactly the serial layer's trials, bit for bit, whatever the scheduling.
 
 Tasks are per object, not per candidate: the candidates of one object share one world in turn,
@@ -46,6 +48,11 @@ log = logging.getLogger(__name__)
 
 #: ``on_trial(task_index, trial)``: called in the calling thread for every evaluated candidate.
 TrialCallback = Callable[[int, "Trial"], None]
+
+#: ``evaluate(levels, obj, rotations, *, params, world, on_trial, offsets)``: one object's
+#: candidates on a stack, in sample order. A module-level function, so worker processes can
+#: receive it.
+EvaluateObject = Callable[..., "list[Trial]"]
 
 
 class WorkerError(StackplanError):
@@ -100,10 +107,10 @@ def resolve_workers(workers: int) -> int:
     return int(workers)
 
 
-def _evaluate(task: ObjectTask, world: World, params: PaperParams, on_trial=None) -> list[Trial]:
-    from stackplan.planning.paper import evaluate_object
-
-    return evaluate_object(
+def _evaluate(
+    evaluate: EvaluateObject, task: ObjectTask, world: World, params: PaperParams, on_trial=None
+) -> list[Trial]:
+    return evaluate(
         task.levels,
         task.obj,
         task.rotations,
@@ -120,6 +127,8 @@ class SerialEvaluator:
     Parameters
     ----------
     params : PaperParams
+    evaluate : EvaluateObject
+        Evaluates one task.
     simulation : SimParams, optional
     world : World, optional
         Use this world (it is emptied before every task and left open); by default the
@@ -131,11 +140,12 @@ class SerialEvaluator:
     def __init__(
         self,
         params: PaperParams,
+        evaluate: EvaluateObject,
         *,
         simulation: SimParams | None = None,
         world: World | None = None,
     ) -> None:
-        self.params = params
+        self.params, self.evaluate_object = params, evaluate
         self._own_world = world is None
         self.world = world if world is not None else World(simulation)
 
@@ -145,7 +155,7 @@ class SerialEvaluator:
         results = []
         for index, task in enumerate(tasks):
             report = None if on_trial is None else (lambda t, i=index: on_trial(i, t))
-            results.append(_evaluate(task, self.world, self.params, report))
+            results.append(_evaluate(self.evaluate_object, task, self.world, self.params, report))
         return results
 
     def close(self) -> None:
@@ -160,12 +170,12 @@ class SerialEvaluator:
 
 
 # -- worker processes ----------------------------------------------------------------------
-_WORKER: tuple[World, PaperParams] | None = None
+_WORKER: tuple[World, PaperParams, EvaluateObject] | None = None
 
 
-def _init_worker(params: PaperParams, simulation: SimParams) -> None:
+def _init_worker(params: PaperParams, simulation: SimParams, evaluate: EvaluateObject) -> None:
     global _WORKER
-    _WORKER = (World(simulation), params)
+    _WORKER = (World(simulation), params, evaluate)
 
 
 def _ready() -> int:
@@ -176,8 +186,8 @@ def _ready() -> int:
 def _work(task: ObjectTask) -> list[Trial]:
     if _WORKER is None:  # pragma: no cover - the initializer always runs first
         raise WorkerError("worker process used before its world was created")
-    world, params = _WORKER
-    return _evaluate(task, world, params)
+    world, params, evaluate = _WORKER
+    return _evaluate(evaluate, task, world, params)
 
 
 class ProcessEvaluator:
@@ -190,6 +200,8 @@ class ProcessEvaluator:
     Parameters
     ----------
     params : PaperParams
+    evaluate : EvaluateObject
+        Evaluates one task (module-level, so the workers can receive it).
     simulation : SimParams, optional
     workers : int
         Processes in all, this one included (>= 2; 0 means one per core).
@@ -198,6 +210,7 @@ class ProcessEvaluator:
     def __init__(
         self,
         params: PaperParams,
+        evaluate: EvaluateObject,
         *,
         simulation: SimParams | None = None,
         workers: int = 2,
@@ -205,14 +218,14 @@ class ProcessEvaluator:
         self.workers = resolve_workers(workers)
         if self.workers < 2:
             raise ParameterError(f"ProcessEvaluator needs workers >= 2, got {self.workers}")
-        self.params = params
+        self.params, self.evaluate_object = params, evaluate
         simulation = simulation or SimParams()
-        self._local = SerialEvaluator(params, simulation=simulation)
+        self._local = SerialEvaluator(params, evaluate, simulation=simulation)
         self._pool = ProcessPoolExecutor(
             max_workers=self.workers - 1,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(params, simulation),
+            initargs=(params, simulation, evaluate),
         )
 
     def warm_up(self) -> None:
@@ -254,7 +267,9 @@ class ProcessEvaluator:
                     continue
                 index = futures.pop(future)
                 report = None if on_trial is None else (lambda t, i=index: on_trial(i, t))
-                results[index] = _evaluate(tasks[index], self._local.world, self.params, report)
+                results[index] = _evaluate(
+                    self.evaluate_object, tasks[index], self._local.world, self.params, report
+                )
                 collect([f for f in futures if f.done()])
             while futures:
                 done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
@@ -281,6 +296,7 @@ class ProcessEvaluator:
 
 def make_evaluator(
     params: PaperParams,
+    evaluate: EvaluateObject,
     *,
     simulation: SimParams | None = None,
     world: World | None = None,
@@ -288,5 +304,5 @@ def make_evaluator(
     """The evaluator ``params.workers`` asks for: serial for 1, processes for more."""
     workers = resolve_workers(params.workers)
     if workers == 1:
-        return SerialEvaluator(params, simulation=simulation, world=world)
-    return ProcessEvaluator(params, simulation=simulation, workers=workers)
+        return SerialEvaluator(params, evaluate, simulation=simulation, world=world)
+    return ProcessEvaluator(params, evaluate, simulation=simulation, workers=workers)

@@ -20,7 +20,7 @@ from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import Body, Definition, World
-from stackplan.planning.base import Placement
+from stackplan.planfile import Placement
 from stackplan.planning.support import SupportPolygon
 
 #: Where the unused definition of a candidate waits: high above the ground, far from the stack,

@@ -6,7 +6,7 @@ Layout (``format: stackplan.plan``, ``version: 1``)::
     planner    {"name", "parameters"}
     simulation the physics parameters
     seed       the integer seed of the run
-    status     why the search stopped (a :class:`~stackplan.planning.base.Status` value)
+    status     why the search stopped (a :class:`Status` value)
     steps      ordered placements: {"index", "object", "position", "quaternion_xyzw",
                "euler_xyz", "cost", "support_area_m2", "kinetic_energy_j", "extra"}
     tower      {"count", "height_m", "planning_seconds"}
@@ -18,6 +18,7 @@ ground is the plane z = 0.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -29,10 +30,57 @@ from stackplan.assets.objectdef import ObjectSet
 from stackplan.errors import PlanFileError
 from stackplan.fileio import atomic_write_json, read_json
 from stackplan.physics.pose import Pose
-from stackplan.planning.base import LayerRecord, Placement, Status
 
 PLAN_FORMAT = "stackplan.plan"
 PLAN_VERSION = 1
+
+
+class Status(enum.Enum):
+    """Why a search stopped."""
+
+    ALL_PLACED = "all_placed"  # every object is in the tower
+    NO_VALID_CANDIDATE = "no_valid_candidate"  # no candidate of any remaining object was valid
+    LIMIT_REACHED = "limit_reached"  # a layer, time or evaluation limit stopped the search
+
+
+@dataclass(frozen=True)
+class Placement:
+    """One object placed in the tower: its target pose and the scores that chose it.
+
+    Attributes
+    ----------
+    object_id : str
+    pose : Pose
+        Target pose of the object frame (centre of mass), world frame.
+    cost : float
+        The planner's cost of this placement (lower is better).
+    support_area_m2 : float
+        Area of the polygon of support under the object.
+    kinetic_energy_j : float
+        Kinetic energy after settling.
+    extra : dict
+        Planner-specific scores (for example stability margins), JSON-serialisable.
+    """
+
+    object_id: str
+    pose: Pose
+    cost: float
+    support_area_m2: float
+    kinetic_energy_j: float
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LayerRecord:
+    """Trace of one layer of the search."""
+
+    layer: int
+    candidates: int
+    valid: int
+    best_cost: float | None
+    chosen: str | None
+    seconds: float
+    extra: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from stackplan.errors import InputFileError, PlanFileError
-from stackplan.planning.api import run_planner
-from stackplan.planning.planfile import (
+from stackplan.planfile import (
     PLAN_FORMAT,
     PLAN_VERSION,
     Plan,
@@ -17,6 +16,7 @@ from stackplan.planning.planfile import (
     load_plan_objects,
     save_plan,
 )
+from stackplan.planning.api import run_planner
 from stackplan.planning.stack import iter_levels
 
 FAST = {"lambda_steps": 120, "valid_max_steps": 480, "cost_steps": 120, "n_samples": 2}

@@ -1,0 +1,85 @@
+"""The tower build (:mod:`stackplan.physics.build`): partial towers, the rest exit, marks."""
+
+import numpy as np
+import pytest
+
+from stackplan.physics.build import BuildParams, TowerBuild, build_stands, placement_errors
+from stackplan.physics.world import SimParams
+
+
+def test_a_rewind_restores_the_speeds_measured_at_the_mark(box_set, box_stack_plan):
+    plan = box_stack_plan([0.0, 0.03, 0.0])
+    objects = [box_set.get(p.object_id) for p in plan.placements]
+    with TowerBuild(BuildParams(), SimParams()) as build:
+        build.place(plan.placements[0], objects[0])
+        build.place(plan.placements[1], objects[1])
+        marked = [m.final_speed_mm_s for m in build.result().motions]
+        mark = build.mark()
+        build.place(plan.placements[2], objects[2])
+        build.hold()
+        build.rewind(mark)
+        assert [m.final_speed_mm_s for m in build.result().motions] == pytest.approx(marked)
+        build.forget(mark)
+
+
+def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan):
+    boxes = list(box_set)
+    centred = box_stack_plan([0.0, 0.0, 0.0])
+    hanging = box_stack_plan([0.0, 0.0, 0.07])
+    params, sim = BuildParams(), SimParams()
+    assert build_stands(centred.placements, boxes[:3], params, sim)
+    assert not build_stands(hanging.placements, boxes[:3], params, sim)
+    noisy = BuildParams(noise_mm=2.0, noise_deg=1.0, trials=1)
+    errors = placement_errors(3, noisy, np.random.default_rng(0))
+    assert build_stands(centred.placements, boxes[:3], noisy, sim, errors=errors)
+
+
+def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
+    box_set, box_stack_plan, monkeypatch
+):
+    """The noisy screen's rest exit: a standing tower is judged standing in fewer steps, and
+    a tower that falls is still judged fallen."""
+    from stackplan.physics.world import World
+
+    boxes = list(box_set)
+    centred = box_stack_plan([0.0, 0.0, 0.0])
+    hanging = box_stack_plan([0.0, 0.0, 0.07])
+    params, sim = BuildParams(), SimParams()
+    steps = []
+    real_step = World.step
+
+    def counted(self, n=1):
+        steps.append(n)
+        real_step(self, n)
+
+    monkeypatch.setattr(World, "step", counted)
+    assert build_stands(centred.placements, boxes[:3], params, sim)
+    full = sum(steps)
+    steps.clear()
+    assert build_stands(centred.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
+    assert sum(steps) < 0.5 * full
+    assert not build_stands(hanging.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
+
+
+def test_a_rewound_build_is_the_build_it_was_marked_at(box_set, box_stack_plan):
+    boxes = list(box_set)
+    plan = box_stack_plan([0.0, 0.0, 0.07])  # the third box hangs off and falls
+    with TowerBuild(BuildParams(), SimParams(), rest_speed_mm_s=1.0) as build:
+        assert build.place(plan.placements[0], boxes[0])
+        assert build.place(plan.placements[1], boxes[1])
+        mark = build.mark()
+        before = build.result()
+        assert not build.place(plan.placements[2], boxes[2])
+        assert len(build) == 3 and not build.stands()
+        build.rewind(mark)
+        assert len(build) == 2 and len(build.world.bodies) == 2
+        after = build.result()
+        assert build.stands()
+        for a, b in zip(before.poses, after.poses, strict=True):
+            np.testing.assert_allclose(a.position, b.position, atol=1e-9)
+        assert [m.displacement_mm for m in after.motions] == [
+            m.displacement_mm for m in before.motions
+        ]
+        # the rewound build goes on like any other: a centred third box stands
+        centred = box_stack_plan([0.0, 0.0, 0.0])
+        assert build.place(centred.placements[2], boxes[2]) and build.hold()
