@@ -29,7 +29,7 @@ free. Table 2 also gives the parallel run's projected wall time on an idle machi
 serial run's per-object CPU times scheduled on ``workers`` processes as the evaluator does.
 
     python benchmarks/eval_bench.py                  # about 2 CPU minutes; seeds 0 1
-    python benchmarks/eval_bench.py --seeds 0 --workers 2 --out docs/eval_bench.json
+    python benchmarks/eval_bench.py --seeds 0 --workers 2 --out eval_bench.json
     python benchmarks/eval_bench.py --objects DIR    # another objects set
 """
 

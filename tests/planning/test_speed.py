@@ -50,7 +50,7 @@ BOX_ON_GROUND = Pose([0.0, 0.0, 0.025], [0.0, 0.0, 0.0, 1.0])
 
 
 #: The early stop's agreement with the full runs was measured at the old default friction
-#: (0.4 per body, 0.16 per contact); at 0.8 it is not the same test (see docs/performance.md).
+#: (0.4 per body, 0.16 per contact); at 0.8 it is not the same test.
 EARLY_FRICTION = 0.4
 EARLY_SIM = SimParams(ground_friction=EARLY_FRICTION)
 

@@ -3,7 +3,7 @@
 pybullet collides a dynamic mesh as its convex hull, so an object's collision geometry must be
 a union of convex parts. The *coarse* decomposition (a few parts, often the hull itself) gives
 fast collisions for search (``convex.urdf``); the *fine* decomposition follows the concavities
-closely and is what ``full.urdf`` collides with (see ``docs/decomposition.md``).
+closely and is what ``full.urdf`` collides with (see ``docs/guide.md``).
 """
 
 from __future__ import annotations

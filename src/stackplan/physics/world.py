@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -53,13 +53,22 @@ class SimParams:
         a box touches at its four corners) instead of points gathered step by step by GJK.
     """
 
-    gravity_m_s2: float = 9.81
-    time_step_s: float = 1.0 / 240.0
-    solver_iterations: int = 50
-    ground_friction: float = 0.8
-    ground_restitution: float = 0.1
-    collision_margin_m: float = 0.0
-    polyhedral_contacts: bool = False
+    gravity_m_s2: float = field(default=9.81, metadata={"help": "gravity along -z, m/s^2"})
+    time_step_s: float = field(default=1.0 / 240.0, metadata={"help": "simulation step, s (1/240)"})
+    solver_iterations: int = field(
+        default=50, metadata={"help": "constraint solver iterations per step"}
+    )
+    ground_friction: float = field(
+        default=0.8, metadata={"help": "friction of the ground (multiplied by the object's)"}
+    )
+    ground_restitution: float = field(default=0.1, metadata={"help": "restitution of the ground"})
+    collision_margin_m: float = field(
+        default=0.0, metadata={"help": "Bullet's margin around every convex shape, m (0: none)"}
+    )
+    polyhedral_contacts: bool = field(
+        default=False,
+        metadata={"help": "clip face-on-face contacts to polygons (pybullet's SAT features)"},
+    )
 
     def __post_init__(self) -> None:
         paramcheck.numbers(self, ("time_step_s",), maximum=0.1, strict=True)

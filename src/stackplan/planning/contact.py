@@ -70,7 +70,9 @@ Builder = Callable[..., TowerBuild]
 
 @dataclass(frozen=True)
 class ContactParams:
-    """Parameters of the ``contact`` planner (see the module docstring)."""
+    """Parameters of the ``contact`` planner: the candidates it makes per object, the finalists
+    it checks in physics, and the placement errors those checks and the final confirmation
+    meet (the steps are in the module docstring)."""
 
     resting: int = field(default=4, metadata={"help": "resting poses tried per object"})
     random: int = field(default=4, metadata={"help": "random orientations tried per object"})

@@ -91,7 +91,7 @@ class PaperParams:
         gives up as soon as ``lambda_steps`` can no longer be reached before
         ``valid_max_steps``; the cost simulation ends once the object has rested for
         ``settle_steps`` steps, or as soon as it touches the ground under a non-empty tower
-        (it fell off; infinite cost). See docs/performance.md for how often this changes a
+        (it fell off; infinite cost). docs/paper-interpretation.md says when this changes a
         decision.
     settle_steps : int
         Early stop: steps in a row at rest that count as settled.
