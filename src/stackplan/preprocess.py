@@ -50,6 +50,7 @@ from stackplan.geometry.massprops import MassProperties, close_mesh, principal_f
 from stackplan.geometry.objectfiles import folder_sha256, list_object_files, read_object_file
 from stackplan.geometry.scanio import Scan, read_scan
 from stackplan.geometry.split import Fragment, ground_component, split_components
+from stackplan.text import plural
 
 log = logging.getLogger(__name__)
 
@@ -340,7 +341,7 @@ def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
             f"(got {params.units!r}) or is the scan too sparse?"
         )
     keep = pointcloud.remove_outliers(points, std_ratio=rp.outlier_std_ratio)
-    notes = [f"{np.count_nonzero(~keep)} outlier points removed"]
+    notes = [f"{plural(int(np.count_nonzero(~keep)), 'outlier point')} removed"]
     points = points[keep]
     plane = None
     ground = None
@@ -356,7 +357,8 @@ def split_point_cloud(scan: Scan, params: PreprocessParams) -> SceneObjects:
             dropped.append(_fragment(-1, "ground", points[inliers]))
             points = points[~inliers & ~below]
             ground = {"method": "RANSAC plane", "inlier_fraction": fraction, **plane.to_dict()}
-            notes.append(f"{np.count_nonzero(below & ~inliers)} points below the ground removed")
+            under = int(np.count_nonzero(below & ~inliers))
+            notes.append(f"{plural(under, 'point')} below the ground removed")
     labels = pointcloud.cluster_points(points, distance_m=rp.cluster_distance_m)
     meshes = []
     for label in range(int(labels.max()) + 1 if len(labels) else 0):
@@ -379,7 +381,7 @@ def split_scene(scan: Scan, params: PreprocessParams) -> SceneObjects:
     if not found.meshes:
         raise GeometryError(
             f"{scan.path}: no object above the size threshold ({params.min_size_m} m); "
-            f"{len(found.dropped)} pieces dropped"
+            f"{plural(len(found.dropped), 'piece')} dropped"
         )
     return found
 
@@ -396,8 +398,9 @@ def read_scene_input(scan_path: str | os.PathLike[str], params: PreprocessParams
         "units": params.units,
     }
     ids = [f"obj_{index:03d}" for index in range(len(found.meshes))]
+    # errors about an object name the scan it came from: "rocks.obj: obj_000: zero volume ..."
     objects = [
-        InputObject(object_id, item, object_id, source)
+        InputObject(object_id, item, f"{scan.path}: {object_id}", source)
         for object_id, item in zip(ids, found.meshes, strict=True)
     ]
     return PipelineInput(objects, found.dropped, source, found.ground, found.notes)
@@ -518,7 +521,7 @@ def process_object(
         except GeometryError as exc:
             raise GeometryError(f"{name}: {exc}") from None
         surface_notes.append(
-            f"surface reconstructed from {len(item.points)} points"
+            f"surface reconstructed from {plural(len(item.points), 'point')}"
             + (" and closed on the ground plane" if item.ground is not None else "")
         )
     else:
@@ -675,8 +678,6 @@ def preprocess_scan(
         One-line messages naming the scan (or the folder's file) and the problem.
     """
     scan_path, out_dir = Path(scan_path), Path(out_dir)
-    if out_dir.exists() and any(out_dir.iterdir()) and not overwrite:
-        raise ParameterError(f"{out_dir}: exists and is not empty; pass --overwrite to replace it")
 
     def report(stage: str, done: int, total: int, object_id: str | None = None) -> None:
         if progress is not None:
@@ -686,6 +687,11 @@ def preprocess_scan(
         found = read_folder_input(scan_path, params)
     else:
         found = read_scene_input(scan_path, params)
+    # the input is checked before the output: a bad scan is reported whatever --out is
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ParameterError(f"{out_dir}: exists and is not a folder; choose another --out")
+    if out_dir.exists() and any(out_dir.iterdir()) and not overwrite:
+        raise ParameterError(f"{out_dir}: exists and is not empty; pass --overwrite to replace it")
     report("read", 1, 1)
     report("split", 1, 1)
     for fragment in found.dropped:

@@ -17,7 +17,7 @@ from stackplan.planning.registry import make_planner
 #: The paper's planner with short simulations.
 FAST = [
     *("--planner", "greedy"),
-    *("--lambda-steps", "60", "--valid-max-steps", "240", "--cost-steps", "60"),
+    *("--param", "lambda_steps=60", "--param", "valid_max_steps=240", "--param", "cost_steps=60"),
 ]
 
 
@@ -83,7 +83,8 @@ def test_ids_and_planner_parameters(box_set, tmp_path):
         (["--ids", "box0,rock"], r"no object with id 'rock'"),
         (["--param", "colour=blue"], r"planner 'contact': .*colour"),
         (["--param", "nonsense"], r"--param 'nonsense': expected KEY=VALUE"),
-        (["--sim-time-step-s", "5"], r"time_step_s must be a number in \(0, 0.1\], got 5.0"),
+        (["--sim", "time_step_s=5"], r"time_step_s must be a number in \(0, 0.1\], got 5"),
+        (["--sim", "wind=3"], r"--sim wind: no such parameter \(known: .*time_step_s"),
         # --param values arrive as whatever JSON makes of them, or as text
         (["--param", "finalists=1.5"], r"finalists must be an integer >= 1, got 1.5"),
         (["--param", "noise_deg=abc"], r"noise_deg must be a number >= 0, got 'abc'"),

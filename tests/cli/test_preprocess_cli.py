@@ -14,14 +14,10 @@ from stackplan.cli.main import main
 from stackplan.geometry.scanio import obj_text
 
 FAST = [
-    "--coacd-fine-threshold",
-    "0.3",
-    "--coacd-mcts-iterations",
-    "10",
-    "--coacd-resolution",
-    "500",
-    "--workers",
-    "1",
+    *("--param", "coacd_fine_threshold=0.3"),
+    *("--param", "coacd_mcts_iterations=10"),
+    *("--param", "coacd_resolution=500"),
+    *("--workers", "1"),
 ]
 
 

@@ -11,15 +11,6 @@ import trimesh
 from PIL import Image
 
 from stackplan.cli.main import main
-from stackplan.planfile import save_plan
-
-
-@pytest.fixture
-def plan_file(tmp_path, box_stack_plan):
-    def write(offsets, name="plan.json") -> Path:
-        return save_plan(box_stack_plan(offsets), tmp_path / name)
-
-    return write
 
 
 def run_json(capsys, argv):
@@ -57,7 +48,7 @@ def test_verify_with_noise_reports_the_standing_rate_and_seed(capsys, tmp_path, 
     assert data["parameters"]["noise_mm"] == 1.5
     assert json.loads(out.read_text()) == data
     assert main([*argv, "--seed", "7"]) == 0
-    assert "standing rate 1.00 (3/3 trials, seed 7)" in capsys.readouterr().out
+    assert "standing rate 1.00 (3 of 3 trials, seed 7)" in capsys.readouterr().out
 
 
 def test_verify_thresholds_are_options(capsys, plan_file):

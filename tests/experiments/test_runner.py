@@ -252,10 +252,10 @@ def test_the_experiment_command_runs_resumes_and_reports(tiny_set, tmp_path, cap
     flags += [f"--param={k}={v}" for k, v in quick_contact.items()]  # of the default planner
     assert main(["experiment", *flags, "--dry-run"]) == 0
     printed = capsys.readouterr().out
-    assert "cli: 1 runs on" in printed and 'todo  contact/{"n_objects":2}/0' in printed
+    assert "cli: 1 run on" in printed and 'todo  contact/{"n_objects":2}/0' in printed
     assert main(["experiment", *flags]) == 0
     printed = capsys.readouterr().out
-    assert "1 runs, 0 finished before, 1 ran now" in printed and "| contact |" in printed
+    assert "1 run, 0 finished before, 1 ran now" in printed and "| contact |" in printed
     assert main(["experiment", *flags]) == 0
     assert "1 finished before, 0 ran now" in capsys.readouterr().out
     assert main(["report", str(out), "--out", str(tmp_path / "rep"), "--formats", "svg"]) == 0

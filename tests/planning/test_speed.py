@@ -214,10 +214,10 @@ def test_stackplan_plan_with_workers_writes_the_serial_plan(box_set, tmp_path):
     params = {"lambda_steps": 120, "valid_max_steps": 480, "cost_steps": 120, "n_samples": 2}
     serial = run_planner(box_set, planner="greedy", parameters=params, seed=3)
     out = tmp_path / "plan.json"
-    flags = ["--planner", "greedy", "--lambda-steps", "120", "--valid-max-steps", "480"]
-    flags += ["--cost-steps", "120"]
+    flags = ["--planner", "greedy", "--param", "lambda_steps=120", "--param", "valid_max_steps=480"]
+    flags += ["--param", "cost_steps=120"]
     command = ["plan", str(box_set.root), "--out", str(out), *flags, "--samples", "2"]
-    assert main([*command, "--seed", "3", "--workers", "2", "--no-progress"]) == 0
+    assert main([*command, "--seed", "3", "--param", "workers=2", "--no-progress"]) == 0
     plan = load_plan(out)
     assert plan.parameters["workers"] == 2
     assert [(p.object_id, p.cost, tuple(p.pose.position)) for p in plan.placements] == [

@@ -1,15 +1,120 @@
-"""Helpers shared by subcommands: flags generated from frozen parameter dataclasses."""
+"""Helpers shared by subcommands: flags generated from frozen parameter dataclasses,
+``KEY=VALUE`` parameters, the help layout and progress bars that draw only on a terminal."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import sys
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Literal, get_args, get_origin
 
 from stackplan.errors import ParameterError
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's layout with the help texts in a wider left column, so most flags take one
+    line of ``--help``, not two."""
+
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=28)
+
+
+def add_command(
+    subparsers: argparse._SubParsersAction, name: str, **kwargs: Any
+) -> argparse.ArgumentParser:
+    """A subcommand's parser, with the shared help layout."""
+    return subparsers.add_parser(name, formatter_class=HelpFormatter, **kwargs)
+
+
+def parse_key_value(text: str, *, flag: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` as (key, value): the value as JSON where it parses, else the string;
+    dashes in the key become underscores. ``flag`` names the option in errors."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise ParameterError(f"{flag} {text!r}: expected KEY=VALUE")
+    try:
+        parsed: Any = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = value
+    return key.strip().replace("-", "_"), parsed
+
+
+def field_names(cls: type) -> list[str]:
+    """The names of the fields of dataclass ``cls`` that take a plain value (not a nested
+    parameter dataclass)."""
+    return [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.init and not dataclasses.is_dataclass(typing.get_type_hints(cls)[f.name])
+    ]
+
+
+def split_key_values(
+    texts: Sequence[str], classes: Mapping[str, type], *, flag: str
+) -> dict[str, dict[str, Any]]:
+    """``KEY=VALUE`` texts sorted by the dataclass (named in ``classes``) that has the field
+    KEY: ``{class name: {field: value}}``. A key no class has is an error naming the flag and
+    the known keys."""
+    owner = {name: label for label, cls in classes.items() for name in field_names(cls)}
+    values: dict[str, dict[str, Any]] = {label: {} for label in classes}
+    for text in texts:
+        key, value = parse_key_value(text, flag=flag)
+        if key not in owner:
+            known = ", ".join(sorted(owner))
+            raise ParameterError(f"{flag} {key}: no such parameter (known: {known})")
+        values[owner[key]][key] = value
+    return values
+
+
+def progress_bar(**kwargs: Any):
+    """A tqdm bar on stderr that draws only when stderr is a terminal (never ``\\r`` frames
+    into a log file) and is cleared when it closes. Open it at the first update, not before
+    the work starts, so an error found first is printed alone."""
+    from tqdm import tqdm
+
+    options: dict[str, Any] = {
+        "file": sys.stderr,
+        "disable": None,  # tqdm: off unless the file is a terminal
+        "leave": False,
+        "dynamic_ncols": True,
+    }
+    return tqdm(**{**options, **kwargs})
+
+
+class LazyBar:
+    """A :func:`progress_bar` opened at its first :meth:`show`; a context manager."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        self._kwargs = kwargs
+        self._bar = None
+
+    def show(self, done: int, total: int, postfix: str | None = None) -> None:
+        """Draw ``done`` of ``total`` (and ``postfix`` after the counts)."""
+        if self._bar is None:
+            self._bar = progress_bar(total=total, **self._kwargs)
+        bar = self._bar
+        bar.total, bar.n = total, done
+        if postfix:
+            bar.set_postfix_str(postfix, refresh=False)
+        bar.refresh()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+    def __enter__(self) -> LazyBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+#: The placeholder ``--help`` shows for a flag's value, by the field's type.
+_METAVARS: dict[type, str] = {int: "N", float: "X", str: "TEXT"}
 
 
 def _flag(prefix: str, name: str) -> str:
@@ -53,12 +158,21 @@ def add_dataclass_arguments(
             parser.add_argument(
                 flag, dest=dest, choices=list(get_args(kind)), default=None, help=help_text
             )
-        elif kind in (int, float, str):
-            parser.add_argument(flag, dest=dest, type=kind, default=None, help=help_text)
+        elif kind in _METAVARS:
+            parser.add_argument(
+                flag, dest=dest, type=kind, default=None, metavar=_METAVARS[kind], help=help_text
+            )
         elif isinstance(kind, types.UnionType) or get_origin(kind) is typing.Union:
             inner = [a for a in get_args(kind) if a is not type(None)]
-            if len(inner) == 1 and inner[0] in (int, float, str):
-                parser.add_argument(flag, dest=dest, type=inner[0], default=None, help=help_text)
+            if len(inner) == 1 and inner[0] in _METAVARS:
+                parser.add_argument(
+                    flag,
+                    dest=dest,
+                    type=inner[0],
+                    default=None,
+                    metavar=_METAVARS[inner[0]],
+                    help=help_text,
+                )
         # other field types (nested dataclasses, tuples) are not exposed as flags
 
 

@@ -10,18 +10,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
-from tqdm import tqdm
-
 from stackplan import __version__
 from stackplan.assets import load_object_set
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import LazyBar, add_command, add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.plan import outcome_lines
 from stackplan.errors import InputFileError, ParameterError
 from stackplan.export import export_tower
 from stackplan.fileio import atomic_directory, atomic_write_json, atomic_write_text
@@ -39,6 +37,7 @@ from stackplan.render import (
     write_gif,
     write_png,
 )
+from stackplan.text import plural
 from stackplan.verify import verify_plan
 
 DEFAULT_OUT = Path("stackplan-demo")
@@ -52,7 +51,8 @@ T = TypeVar("T")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "demo",
         help="run the whole job on the built-in demo stones",
         description=(
@@ -116,9 +116,10 @@ def summary_lines(data: dict[str, Any], stages: list[tuple[str, float, str]]) ->
     objects = ", ".join(tower["objects"]) or "none"
     lines = [
         "",
-        f"stackplan demo: {data['objects_considered']} demo stones, planner {data['planner']}, "
-        f"seed {data['seed']}",
+        f"stackplan demo: {plural(data['objects_considered'], 'demo stone')}, "
+        f"planner {data['planner']}, seed {data['seed']}",
         f"  objects in the tower : {tower['count']} ({objects})",
+        *(f"  {'search' if i == 0 else '':<21}: {line}" for i, line in enumerate(tower["search"])),
         f"  height               : {tower['height_m']:.3f} m",
         f"  stands               : {'yes' if data['verify']['stands'] else 'NO'}"
         + (
@@ -132,7 +133,7 @@ def summary_lines(data: dict[str, Any], stages: list[tuple[str, float, str]]) ->
         lines.append(
             f"  standing rate        : {data['verify']['standing_rate']:.2f} with placement "
             f"noise {params['noise_mm']:g} mm, {params['noise_deg']:g} deg "
-            f"({params['trials']} trials)"
+            f"({plural(params['trials'], 'trial')})"
         )
     lines += [
         "",
@@ -154,11 +155,11 @@ def run(args: argparse.Namespace) -> int:
     stages = _Stages()
 
     with stages.stage("preprocess") as row:
-        with tqdm(total=0, unit="object", desc="preprocess", file=sys.stderr, leave=False) as bar:
+        with LazyBar(unit="object", desc="preprocess") as bar:
 
             def preprocess_progress(event: PreprocessEvent) -> None:
-                bar.total, bar.n = event.total, event.done
-                bar.refresh()
+                if event.stage == "objects" and event.total:
+                    bar.show(event.done, event.total)
 
             objects_root = demo_objects(args.cache, progress=preprocess_progress)
         object_set = load_object_set(objects_root)
@@ -174,22 +175,9 @@ def run(args: argparse.Namespace) -> int:
 
         with (
             stages.stage("verify", str(out / "verify.json")),
-            tqdm(
-                total=1 + (verify_params.trials if verify_params.noisy else 0),
-                unit="build",
-                desc="verify",
-                file=sys.stderr,
-                leave=False,
-            ) as bar,
+            LazyBar(unit="build", desc="verify") as bar,
         ):
-
-            def verify_progress(done: int, _total: int) -> None:
-                bar.n = done
-                bar.refresh()
-
-            report = verify_plan(
-                plan, objects, verify_params, rng=args.seed, progress=verify_progress
-            )
+            report = verify_plan(plan, objects, verify_params, rng=args.seed, progress=bar.show)
             verify_data = report.to_dict()
             verify_data["plan"]["path"] = str(out / "plan.json")
             atomic_write_json(tmp / "verify.json", verify_data)
@@ -220,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
                 "count": plan.count,
                 "height_m": plan.height_m,
                 "objects": list(plan.object_ids),
+                "search": outcome_lines(plan),
             },
             "verify": {
                 "stands": report.stands,

@@ -8,6 +8,7 @@ import sys
 import threading
 from pathlib import Path
 
+from stackplan.cli.common import add_command, progress_bar
 from stackplan.errors import ConfigError, ParameterError
 from stackplan.experiments.config import (
     DEMO_OBJECTS,
@@ -29,10 +30,12 @@ from stackplan.experiments.runner import (
     resolve_objects,
     run_sweep,
 )
+from stackplan.text import plural
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "experiment",
         help="run a sweep of planner runs (the paper's Fig. 3 / Fig. 4 and your own)",
         description=(
@@ -148,21 +151,18 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         return _dry_run(config, results_path)
 
-    from tqdm import tqdm
-
     bar = None
 
     def progress(state: SweepProgress) -> None:
         nonlocal bar
-        if bar is None:
-            bar = tqdm(
+        if bar is None:  # opened at the first report: errors found first print alone
+            bar = progress_bar(
                 total=state.total,
                 initial=state.skipped,
                 desc=config.name,
                 unit="run",
                 smoothing=0.0,
-                file=sys.stderr,
-                dynamic_ncols=True,
+                leave=True,
             )
         bar.n = state.skipped + state.done + state.failed
         counts = {"running": state.running, "left": state.left, "failed": state.failed}
@@ -189,9 +189,10 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(signal.SIGTERM, previous)
         if bar is not None:
             bar.close()
-    where = f"{summary.executor} ({summary.slots} slots)" if summary.ran else "nothing to run"
+    slots = plural(summary.slots, "slot")
+    where = f"{summary.executor} ({slots})" if summary.ran else "nothing to run"
     print(
-        f"{config.name}: {summary.total} runs, {summary.skipped} finished before, "
+        f"{config.name}: {plural(summary.total, 'run')}, {summary.skipped} finished before, "
         f"{summary.ran} ran now in {summary.wall_seconds:.1f} s on {where} "
         f"-> {summary.results_path}"
     )
@@ -202,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     if summary.failures:
         first = summary.failures[0]
         print(
-            f"stackplan: {len(summary.failures)} runs failed (first: {first.run_key}: "
+            f"stackplan: {plural(len(summary.failures), 'run')} failed (first: {first.run_key}: "
             f"{first.kind}: {first.message}); run the command again to retry them",
             file=sys.stderr,
         )
@@ -218,7 +219,8 @@ def _dry_run(config: SweepConfig, results_path: Path) -> int:
     finished = finished_runs(tasks, records, results_path)
     objects = "demo stones" if config.objects == DEMO_OBJECTS else config.objects
     print(
-        f"{config.name}: {len(tasks)} runs on {objects} ({len(object_set)} objects), "
+        f"{config.name}: {plural(len(tasks), 'run')} on {objects} "
+        f"({plural(len(object_set), 'object')}), "
         f"{len(finished)} already in {results_path}"
     )
     for task in tasks:

@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from stackplan.cli.common import add_command
 from stackplan.errors import ParameterError
 from stackplan.export import export_tower
 from stackplan.planfile import load_plan, load_plan_objects
+from stackplan.text import plural
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "export",
         help="write a planned tower as a glTF (.glb) scene",
         description=(
@@ -32,10 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.out.suffix.lower() != ".glb":
-        raise ParameterError(f"--out {args.out}: the file name must end in .glb")
     plan = load_plan(args.plan)
     _, objects = load_plan_objects(plan, args.objects, source=str(args.plan))
+    if args.out.suffix.lower() != ".glb":
+        raise ParameterError(f"--out {args.out}: the file name must end in .glb")
     export_tower(plan, objects, args.out, up=args.up)
-    print(f"wrote {args.out} ({plan.count} objects, {args.up} up)")
+    print(f"wrote {args.out} ({plural(plan.count, 'object')}, {args.up} up)")
     return 0

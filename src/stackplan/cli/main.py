@@ -44,13 +44,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def verbosity(argv: Sequence[str] | None) -> int:
+    """How many ``-v`` come before the subcommand. Read before the subcommands are imported,
+    so what their imports log (pybullet's banner, at debug level) follows ``-v`` too."""
+    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    pre.add_argument("-v", "--verbose", action="count", default=0)
+    pre.add_argument("rest", nargs=argparse.REMAINDER)
+    known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else list(argv))
+    return known.verbose
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     logging.basicConfig(
-        level=logging.WARNING - 10 * min(args.verbose, 2),
+        level=logging.WARNING - 10 * min(verbosity(argv), 2),
         format="%(levelname)s %(name)s: %(message)s",
     )
+    parser = build_parser()
+    args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

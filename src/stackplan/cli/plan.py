@@ -3,37 +3,49 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import logging
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from stackplan.assets import load_object_set
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import add_command, field_names, parse_key_value, split_key_values
 from stackplan.errors import ParameterError
 from stackplan.physics.world import SimParams
-from stackplan.planfile import save_plan
-from stackplan.planning.api import run_planner
+from stackplan.planfile import Plan, Status, save_plan
+from stackplan.planning.api import run_planner, select_objects
+from stackplan.planning.contact import ContactParams
 from stackplan.planning.paper import PaperParams
 from stackplan.planning.progress import TqdmProgress
-from stackplan.planning.registry import DEFAULT_PLANNER, planner_names
+from stackplan.planning.registry import DEFAULT_PLANNER, make_planner, planner_names
+from stackplan.text import plural
 
 log = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "plan",
         help="plan a tower and write the plan file",
+        usage="%(prog)s [-h] OBJECTS_DIR --out PLAN.json [options]",
         description=(
             "Plan the tallest tower of the objects in OBJECTS_DIR (a preprocessed objects set) "
-            "and write a versioned JSON plan: the ordered objects with their target poses, "
-            "every parameter and the seed. The same inputs and seed give the same plan."
+            "and write a JSON plan: the objects in order, their target poses, every parameter "
+            "and the seed. The same inputs and seed give the same plan."
         ),
+        epilog="Every parameter, its default and its meaning: docs/parameters.md.",
     )
-    parser.add_argument("objects_dir", type=Path, help="preprocessed objects set (objects.json)")
-    parser.add_argument("--out", type=Path, required=True, help="plan file to write (.json)")
+    parser.add_argument(
+        "objects_dir",
+        metavar="OBJECTS_DIR",
+        type=Path,
+        help="preprocessed objects set (objects.json)",
+    )
+    parser.add_argument(
+        "--out", type=Path, required=True, metavar="PLAN.json", help="plan file to write"
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument(
         "--planner",
@@ -43,68 +55,62 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     which = parser.add_mutually_exclusive_group()
     which.add_argument(
-        "--objects",
-        type=int,
-        default=None,
-        metavar="K",
-        help="plan with K objects drawn from the set with the seed (default: all)",
+        "--objects", type=int, default=None, metavar="K", help="K objects drawn with the seed"
     )
     which.add_argument(
-        "--ids",
-        default=None,
-        metavar="ID,ID,...",
-        help="plan with exactly these objects, in this order",
+        "--ids", default=None, metavar="ID,...", help="exactly these objects, in this order"
     )
     parser.add_argument("--seed", type=int, default=0, help="the run's seed (default: 0)")
-    parser.add_argument(
-        "--samples",
-        type=int,
-        default=None,
-        metavar="N",
-        help="--planner greedy: random poses per object and layer (paper: 10)",
-    )
     parser.add_argument(
         "--param",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help=(
-            "a planner parameter (VALUE as JSON, else a string), e.g. finalists=8; repeatable "
-            "(contact's parameters: docs/planners.md)"
-        ),
+        help="a planner parameter (VALUE as JSON, else text); repeatable; keys below",
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    paper = parser.add_argument_group(
-        "parameters of the paper's planner (--planner greedy only); see "
-        "docs/paper-interpretation.md"
+    parser.add_argument_group(
+        f"the default planner (--planner {DEFAULT_PLANNER})",
+        "Keys of --param: " + ", ".join(field_names(ContactParams)) + ".",
     )
-    add_dataclass_arguments(paper, PaperParams, exclude=("n_samples",))  # that one is --samples
-    add_dataclass_arguments(parser.add_argument_group("simulation"), SimParams, prefix="sim_")
+    paper = parser.add_argument_group(
+        "the paper's planner (--planner greedy)",
+        "Keys of --param: " + ", ".join(_paper_keys()) + ".",
+    )
+    default_samples = PaperParams().n_samples
+    paper.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"random poses per object and layer (default: {default_samples})",
+    )
+    simulation = parser.add_argument_group(
+        "simulation", "Keys: " + ", ".join(field_names(SimParams)) + "."
+    )
+    simulation.add_argument(
+        "--sim",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a physics parameter of every planner; repeatable",
+    )
     parser.set_defaults(func=run)
+
+
+def _paper_keys() -> list[str]:
+    return [name for name in field_names(PaperParams) if name != "n_samples"]
 
 
 def parse_param(text: str) -> tuple[str, Any]:
     """``--param KEY=VALUE`` as (key, value): the value as JSON where it parses, else the
     string; dashes in the key become underscores."""
-    key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise ParameterError(f"--param {text!r}: expected KEY=VALUE")
-    try:
-        parsed: Any = json.loads(value)
-    except json.JSONDecodeError:
-        parsed = value
-    return key.strip().replace("-", "_"), parsed
+    return parse_key_value(text, flag="--param")
 
 
 def planner_parameters(args: argparse.Namespace) -> dict[str, Any]:
     """The planner parameters given on the command line (only those given)."""
     parameters: dict[str, Any] = {}
-    for field in dataclasses.fields(PaperParams):
-        if field.name == "n_samples":
-            continue
-        value = getattr(args, field.name, None)
-        if value is not None:
-            parameters[field.name] = value
     if args.samples is not None:
         parameters["n_samples"] = args.samples
     for text in args.param:
@@ -113,22 +119,71 @@ def planner_parameters(args: argparse.Namespace) -> dict[str, Any]:
     return parameters
 
 
+def simulation_parameters(args: argparse.Namespace) -> SimParams:
+    """The physics parameters of ``--sim KEY=VALUE`` (defaults for the others)."""
+    values = split_key_values(args.sim, {"simulation": SimParams}, flag="--sim")["simulation"]
+    return SimParams(**values)
+
+
+#: Why a search stopped, in words (after "stopped: ").
+STOP_REASONS = {
+    Status.ALL_PLACED: "every object was placed",
+    Status.NO_VALID_CANDIDATE: "no remaining object had a placement that stands",
+    Status.LIMIT_REACHED: "a layer, time or evaluation limit was reached",
+}
+
+
+def outcome_lines(plan: Plan) -> list[str]:
+    """What the search found and why it stopped, in words, and what a final confirmation
+    dropped (the ``contact`` planner records it in ``extra.confirmation``)."""
+    considered = len(plan.object_hashes)
+    confirmation = plan.extra.get("confirmation") or {}
+    found = int(confirmation.get("found", plan.count))
+    dropped = [int(n) for n in confirmation.get("dropped_at", [])]
+    if dropped and found == considered:
+        reason = STOP_REASONS[Status.ALL_PLACED]
+    elif plan.status is Status.LIMIT_REACHED and plan.parameters.get("max_layers"):
+        reason = f"the layer limit was reached (max_layers={plan.parameters['max_layers']})"
+    else:
+        reason = STOP_REASONS[plan.status]
+    lines = [f"stopped: {reason}" + (f" (with {plural(found, 'object')})" if dropped else "")]
+    if dropped:
+        trials = int(plan.parameters.get("confirm_trials", 0))
+        builds = "a nominal build"
+        if trials:
+            builds += (
+                f" and {plural(trials, 'build')} with {plan.parameters.get('noise_mm', 0):g} mm, "
+                f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
+            )
+        towers = " and ".join(str(n) for n in dropped)
+        what = "the top object" if len(dropped) == 1 else f"the top {len(dropped)} objects"
+        lines.append(
+            f"the final confirmation dropped {what}: the tower of {towers} did not stand in "
+            f"{builds}"
+        )
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
-    out: Path = args.out
-    if out.exists() and not args.overwrite:
-        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
-    if out.exists() and out.is_dir():
-        raise ParameterError(f"{out}: is a folder; --out must name a file")
+    # parameters, then inputs, then outputs: each error is reported before the next is looked at
+    parameters = planner_parameters(args)
+    simulation = simulation_parameters(args)
+    make_planner(args.planner, parameters, simulation=simulation)
     object_set = load_object_set(args.objects_dir)
-    simulation = dataclass_from_args(SimParams, args, prefix="sim_")
     ids = None
     if args.ids is not None:
         ids = [i.strip() for i in args.ids.split(",") if i.strip()]
-    with TqdmProgress(disable=args.no_progress) as progress:
+    select_objects(object_set, object_ids=ids, n_objects=args.objects, rng=np.random.default_rng())
+    out: Path = args.out
+    if out.exists() and out.is_dir():
+        raise ParameterError(f"{out}: is a folder; --out must name a file")
+    if out.exists() and not args.overwrite:
+        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
+    with TqdmProgress(disable=True if args.no_progress else None) as progress:
         plan = run_planner(
             object_set,
             planner=args.planner,
-            parameters=planner_parameters(args),
+            parameters=parameters,
             seed=args.seed,
             object_ids=ids,
             n_objects=args.objects,
@@ -138,7 +193,10 @@ def run(args: argparse.Namespace) -> int:
     save_plan(plan, out)
     considered = len(plan.object_hashes)
     print(
-        f"wrote {out}: {plan.count} of {considered} objects stacked, height {plan.height_m:.3f} m, "
-        f"{plan.planning_seconds:.1f} s ({plan.planner}, seed {plan.seed}, {plan.status.value})"
+        f"wrote {out}: {plan.count} of {plural(considered, 'object')} stacked, "
+        f"height {plan.height_m:.3f} m, {plan.planning_seconds:.1f} s "
+        f"({plan.planner}, seed {plan.seed})"
     )
+    for line in outcome_lines(plan):
+        print(f"  {line}")
     return 0

@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import (
+    LazyBar,
+    add_command,
+    add_dataclass_arguments,
+    dataclass_from_args,
+    field_names,
+    split_key_values,
+)
 from stackplan.geometry.decompose import DecompositionParams
 from stackplan.geometry.objectfiles import NOT_LARGEST
 from stackplan.preprocess import (
@@ -19,8 +23,10 @@ from stackplan.preprocess import (
     ReconstructionParams,
     preprocess_scan,
 )
+from stackplan.text import plural
 
-_NESTED = ("decomposition", "reconstruction")
+#: The nested parameter classes that ``--param`` sets, by their field of PreprocessParams.
+_NESTED = (("decomposition", DecompositionParams), ("reconstruction", ReconstructionParams))
 _REASON_TEXT = {
     "below size threshold": "below the size threshold",
     NOT_LARGEST: "besides the largest component of their file",
@@ -28,24 +34,28 @@ _REASON_TEXT = {
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "preprocess",
         help="turn a scan into simulation-ready objects",
+        usage="%(prog)s [-h] SCAN --out DIR [options]",
         description=(
-            "Read a scene scan (.obj mesh or vertices only, .ply, .stl), split it into objects "
-            "(reconstructing surfaces from a point cloud), or read a folder of mesh files, one "
-            "object each (its largest connected component, named by the file's stem, no "
-            "ground removal); compute mass properties, decompose "
-            "each object into convex parts and write an objects set: per object a folder with "
-            "the full mesh, convex parts, convex.urdf, full.urdf and object.json, and a "
-            "manifest objects.json."
+            "Split a scene scan (a mesh or a point cloud) into objects, or read a folder of "
+            "mesh files, one object each; compute mass properties, decompose each object into "
+            "convex parts and write an objects set (a folder per object, objects.json)."
         ),
+        epilog="Every parameter, its default and its meaning: docs/parameters.md.",
     )
     parser.add_argument(
-        "scan", type=Path, help="scene file (.obj, .ply or .stl), or a folder of one-object files"
+        "scan",
+        metavar="SCAN",
+        type=Path,
+        help="scene file (.obj, .ply, .stl) or a folder of object files",
     )
-    parser.add_argument("--out", type=Path, required=True, help="objects set folder to write")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing DIR")
+    parser.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="objects set folder to write"
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument(
         "--workers", type=int, default=0, help="worker processes (default: 0 = all cores)"
     )
@@ -53,30 +63,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--cache", type=Path, default=None, help="per-object cache folder (default: ~/.cache)"
     )
     add_dataclass_arguments(parser.add_argument_group("pipeline"), PreprocessParams)
-    add_dataclass_arguments(parser.add_argument_group("decomposition"), DecompositionParams)
-    add_dataclass_arguments(parser.add_argument_group("point clouds"), ReconstructionParams)
+    more = parser.add_argument_group(
+        "decomposition and point clouds",
+        "Keys of --param: "
+        + ", ".join(field_names(DecompositionParams) + field_names(ReconstructionParams))
+        + ".",
+    )
+    more.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a parameter (VALUE as JSON, else text), repeatable",
+    )
     parser.set_defaults(func=run)
 
 
 def params_from_args(args: argparse.Namespace) -> PreprocessParams:
-    """The pipeline parameters given by the flags (dataclass defaults otherwise)."""
-    decomposition = dataclass_from_args(DecompositionParams, args)
-    reconstruction = dataclass_from_args(ReconstructionParams, args)
+    """The pipeline parameters given by the flags and ``--param`` (defaults otherwise)."""
+    values = split_key_values(args.param, dict(_NESTED), flag="--param")
     top = dataclass_from_args(PreprocessParams, args)
-    return dataclasses.replace(top, decomposition=decomposition, reconstruction=reconstruction)
+    nested = {name: cls(**values[name]) for name, cls in _NESTED}
+    return dataclasses.replace(top, **nested)
 
 
 def run(args: argparse.Namespace) -> int:
     params = params_from_args(args)
-    with tqdm(total=0, unit="object", desc="preprocess", file=sys.stderr, leave=False) as bar:
+    with LazyBar(unit="object", desc="preprocess") as bar:
 
         def progress(event: PreprocessEvent) -> None:
-            if event.stage == "objects":
-                bar.total = event.total
-                bar.n = event.done
-                if event.object_id:
-                    bar.set_postfix_str(event.object_id)
-                bar.refresh()
+            if event.stage == "objects" and event.total:
+                bar.show(event.done, event.total, event.object_id)
 
         result = preprocess_scan(
             args.scan,
@@ -88,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             progress=progress,
         )
     objects = result.objects
-    print(f"wrote {objects.root}: {len(objects)} objects from {args.scan}")
+    print(f"wrote {objects.root}: {plural(len(objects), 'object')} from {args.scan}")
     for obj in objects:
         parts = obj.metadata.get("parts", {})
         size = " x ".join(f"{100 * e:.1f}" for e in sorted(obj.extents_m, reverse=True))
@@ -99,15 +116,18 @@ def run(args: argparse.Namespace) -> int:
         )
     for fragment in result.dropped:
         if fragment.reason == "ground":
-            print(f"  dropped: ground ({fragment.points} points, {fragment.size_m:.2f} m)")
+            print(
+                f"  dropped: ground ({plural(fragment.points, 'point')}, {fragment.size_m:.2f} m)"
+            )
     reasons = sorted({f.reason for f in result.dropped} - {"ground"})
     for reason in reasons:
         pieces = [f for f in result.dropped if f.reason == reason]
         largest = max(f.size_m for f in pieces)
         print(
-            f"  dropped: {len(pieces)} pieces {_REASON_TEXT.get(reason, f'({reason})')} "
+            f"  dropped: {plural(len(pieces), 'piece')} "
+            f"{_REASON_TEXT.get(reason, f'({reason})')} "
             f"(largest {100 * largest:.1f} cm; listed in objects.json)"
         )
     if result.reused:
-        print(f"  {len(result.reused)} objects reused from the cache (unchanged input)")
+        print(f"  {plural(len(result.reused), 'object')} reused from the cache (unchanged input)")
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import add_command, add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.planfile import load_plan, load_plan_objects
 from stackplan.render import (
@@ -16,10 +16,12 @@ from stackplan.render import (
     write_gif,
     write_png,
 )
+from stackplan.text import plural
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "render",
         help="render a planned tower to a PNG (several views) and a GIF of the build",
         description=(
@@ -47,9 +49,10 @@ def run(args: argparse.Namespace) -> int:
     metadata = {**plan_metadata(plan, params), "plan": str(args.plan)}
     if args.out is not None:
         write_png(args.out, render_plan(plan, objects, params), metadata=metadata)
-        print(f"wrote {args.out} ({params.views} views of {plan.count} objects)")
+        views = plural(params.views, "view")
+        print(f"wrote {args.out} ({views} of {plural(plan.count, 'object')})")
     if args.gif is not None:
         frames = render_build(plan, objects, params)
         write_gif(args.gif, frames, params, metadata=metadata)
-        print(f"wrote {args.gif} ({len(frames)} frames)")
+        print(f"wrote {args.gif} ({plural(len(frames), 'frame')})")
     return 0

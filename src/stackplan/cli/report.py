@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from stackplan.cli.common import add_command
 from stackplan.errors import ParameterError
 from stackplan.experiments.report import FORMATS, load_records, write_report
+from stackplan.text import plural
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "report",
         help="table and plots of experiment results (the paper's Fig. 3 / Fig. 4)",
         description=(
@@ -45,5 +48,5 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or first.with_name(f"{first.stem}_report")
     written = write_report(records, out, formats=formats, title=args.title, sources=args.results)
     print(written.table, end="")
-    print(f"\n{len(records)} runs; wrote {len(written.files)} files to {out}")
+    print(f"\n{plural(len(records), 'run')}; wrote {plural(len(written.files), 'file')} to {out}")
     return 0

@@ -6,16 +6,18 @@ import argparse
 import logging
 from pathlib import Path
 
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import add_command, add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_bytes
 from stackplan.geometry.rocks import RockParams, SceneParams, scene_file_bytes
+from stackplan.text import plural
 
 log = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "rocks",
         help="write a synthetic scan of rocks",
         description=(
@@ -36,17 +38,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    params = dataclass_from_args(SceneParams, args)
+    rock_params = dataclass_from_args(RockParams, args)
     out: Path = args.out
     suffix = out.suffix.lower()
     if suffix not in (".obj", ".ply"):
         raise ParameterError(f"{out}: the scene file must end in .obj or .ply")
     if out.exists() and not args.overwrite:
         raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
-    params = dataclass_from_args(SceneParams, args)
-    rock_params = dataclass_from_args(RockParams, args)
     data = scene_file_bytes(params, seed=args.seed, suffix=suffix, rock_params=rock_params)
     atomic_write_bytes(out, data)
-    what = f"{params.points} points" if params.points else "a mesh"
+    what = plural(params.points, "point") if params.points else "a mesh"
     ground = " on a ground plane" if params.ground else ""
-    print(f"wrote {out}: {params.count} rocks{ground} as {what} (seed {args.seed})")
+    print(f"wrote {out}: {plural(params.count, 'rock')}{ground} as {what} (seed {args.seed})")
     return 0

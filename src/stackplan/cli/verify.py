@@ -10,18 +10,18 @@ import argparse
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import LazyBar, add_command, add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
 from stackplan.fileio import atomic_write_json, dumps_json
 from stackplan.physics.build import BuildParams
 from stackplan.planfile import load_plan, load_plan_objects
+from stackplan.text import plural
 from stackplan.verify import VerifyReport, verify_plan
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "verify",
         help="check in physics that a planned tower stands",
         description=(
@@ -50,7 +50,7 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
     """The human-readable report: one row per object, then the verdict."""
     p = report.params
     lines = [
-        f"verify {source}: {report.count} objects, {p.definition} definition, "
+        f"verify {source}: {plural(report.count, 'object')}, {p.definition} definition, "
         f"settle {p.settle_s:g} s after each, hold {p.hold_s:g} s; "
         f"limits {p.displacement_mm:g} mm, {p.rotation_deg:g} deg, {p.speed_mm_s:g} mm/s",
         f"  {'#':>2}  {'object':<16} {'off mm':>7} {'drop mm':>8} {'rise mm':>8} "
@@ -71,7 +71,7 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
         standing = sum(t.stands for t in report.trials)
         lines.append(
             f"with placement noise {p.noise_mm:g} mm, {p.noise_deg:g} deg: standing rate "
-            f"{report.standing_rate:.2f} ({standing}/{len(report.trials)} trials, "
+            f"{report.standing_rate:.2f} ({standing} of {plural(len(report.trials), 'trial')}, "
             f"seed {report.seed})"
         )
     return lines
@@ -83,22 +83,11 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     plan = load_plan(args.plan)
     _, objects = load_plan_objects(plan, args.objects, source=str(args.plan))
-    bars: list[tqdm] = []  # opened once verify_plan has checked the plan, so errors print alone
-
-    def progress(done: int, total: int) -> None:
-        if not bars:
-            bar = tqdm(total=total, unit="build", desc="verify", file=sys.stderr, leave=False)
-            bars.append(bar)
-        bars[0].n = done
-        bars[0].refresh()
-
-    try:
+    # the bar opens at the first build, once verify_plan has checked the plan: errors print alone
+    with LazyBar(unit="build", desc="verify") as bar:
         report = verify_plan(
-            plan, objects, params, rng=args.seed, progress=progress, source=str(args.plan)
+            plan, objects, params, rng=args.seed, progress=bar.show, source=str(args.plan)
         )
-    finally:
-        for bar in bars:
-            bar.close()
     data = report.to_dict()
     data["plan"]["path"] = str(args.plan)
     if args.out is not None:

@@ -15,7 +15,8 @@
   ``time_vs_count``   planning time against tower count, one point per run.
 
   Several planners appear side by side (one panel each in the density plots, neighbouring boxes
-  in the count plot, marker shapes in the time plot), with the same colour for the same cell.
+  in the count plot, each with its own labelled tick, marker shapes in the time plot), with
+  the same colour for the same cell.
 
 Plots are built on :class:`matplotlib.figure.Figure` objects (no pyplot state) and written
 atomically.
@@ -327,7 +328,11 @@ def plot_density(records: Sequence[RunRecord], *, metric: str = "count", title: 
 
 
 def plot_counts(records: Sequence[RunRecord], *, title: str | None = None):
-    """Raw tower counts per cell: a box per planner and cell, every run a point on it."""
+    """Raw tower counts: a box per planner and cell, every run a point on it.
+
+    Each box has its own tick, labelled with its planner; when cells vary, the cell's label
+    stands under its group of boxes (the colour is the cell's, as in the other plots).
+    """
     planners = planner_order(records)
     cells = cell_order(records)
     axes_names, constant = varying_axes(cells)
@@ -335,14 +340,18 @@ def plot_counts(records: Sequence[RunRecord], *, title: str | None = None):
     colours = _colours(len(cells))
     rng = np.random.default_rng(0)  # fixed jitter: the same plot every time
     width = 0.8 / len(planners)
-    fig = _figure(max(4.5, 1.1 * len(cells) * len(planners) + 1.5), 3.8)
+    fig = _figure(max(4.5, 1.1 * len(cells) * len(planners) + 1.5), 4.0)
     ax = fig.subplots()
+    ticks: list[float] = []
+    tick_labels: list[str] = []
     for ci, cell in enumerate(cells):
         for pi, planner in enumerate(planners):
             runs = groups.get((planner, canonical_key(cell)), [])
             if not runs:
                 continue
             x = ci - 0.4 + width * (pi + 0.5)
+            ticks.append(x)
+            tick_labels.append(planner)
             counts = np.array([r.count for r in runs], dtype=float)
             ax.boxplot(
                 counts,
@@ -363,21 +372,17 @@ def plot_counts(records: Sequence[RunRecord], *, title: str | None = None):
                 alpha=0.8,
                 linestyle="none",
             )
-    ax.set_xticks(range(len(cells)), [cell_label(c, axes_names) for c in cells])
+    ax.set_xticks(ticks, tick_labels, fontsize="small" if len(planners) > 2 else None)
+    if axes_names:  # the cells differ: name each group of boxes under the planners' labels
+        groups_axis = ax.secondary_xaxis(location=0)
+        groups_axis.set_xticks(
+            range(len(cells)), ["\n\n" + cell_label(c, axes_names) for c in cells]
+        )
+        groups_axis.tick_params(axis="x", length=0)
     ax.set_xlim(-0.6, len(cells) - 0.4)
     ax.set_ylabel("tower count (objects stacked)")
     _integer_ticks(ax.yaxis)
     ax.grid(axis="y", alpha=0.3)
-    if len(planners) > 1:
-        from matplotlib.lines import Line2D
-
-        handles = [
-            Line2D(
-                [], [], marker=_MARKERS[i % len(_MARKERS)], color="grey", linestyle="none", label=p
-            )
-            for i, p in enumerate(planners)
-        ]
-        ax.legend(handles=handles, fontsize="small")
     fig.suptitle(_title(title, records, constant, "tower counts per run"))
     return fig
 

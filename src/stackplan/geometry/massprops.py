@@ -12,6 +12,7 @@ import numpy as np
 import trimesh
 
 from stackplan.errors import GeometryError
+from stackplan.text import plural
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,7 @@ def close_mesh(
     work.remove_unreferenced_vertices()
     notes: list[str] = []
     if len(work.faces) < 4:
-        raise GeometryError(f"{name}: zero volume (only {len(work.faces)} usable faces)")
+        raise GeometryError(f"{name}: zero volume (only {plural(len(work.faces), 'usable face')})")
     centred = work.vertices - work.vertices.mean(axis=0)
     spread = np.linalg.svd(centred, compute_uv=False)
     extent = float(np.max(np.ptp(work.vertices, axis=0)))

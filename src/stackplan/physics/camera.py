@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet
 from PIL import Image
 
 from stackplan.errors import ParameterError
+from stackplan.physics.bullet import pybullet
 from stackplan.physics.world import Body, World
 
 

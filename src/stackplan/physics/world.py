@@ -11,18 +11,16 @@ Fixed definitions (:class:`~stackplan.assets.ObjectDef`) are kept apart from sim
 from __future__ import annotations
 
 import contextlib
-import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
 from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import PhysicsError
+from stackplan.physics.bullet import BulletClient, pybullet, quiet
 from stackplan.physics.pose import Pose
 
 Definition = Literal["convex", "full"]
@@ -105,25 +103,6 @@ class Contacts:
         return len(self.distance)
 
 
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """pybullet's C code prints to fd 1 when it connects; keep the CLI's stdout clean."""
-    try:
-        fd = os.dup(1)
-    except OSError:  # pragma: no cover
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            try:
-                yield
-            finally:
-                os.dup2(fd, 1)
-    finally:
-        os.close(fd)
-
-
 class World:
     """One pybullet world: a ground plane at z = 0, gravity along -z, a fixed time step.
 
@@ -132,7 +111,7 @@ class World:
 
     def __init__(self, params: SimParams | None = None) -> None:
         self.params = params or SimParams()
-        with _quiet_stdout():
+        with quiet(fds=(1,)):  # some of pybullet's C code prints when it connects
             self._client = BulletClient(connection_mode=pybullet.DIRECT)
         self._closed = False
         self._populate()
