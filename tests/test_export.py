@@ -54,5 +54,5 @@ def test_bad_export_arguments(box_set, turned_plan):
     objects = [box_set.get(i) for i in turned_plan.object_ids]
     with pytest.raises(ParameterError, match="up must be"):
         tower_scene(turned_plan, objects, up="x")
-    with pytest.raises(ParameterError, match="3 steps but 2 objects"):
+    with pytest.raises(ParameterError, match="3 steps but 2 objects given"):
         tower_scene(turned_plan, objects[:2])

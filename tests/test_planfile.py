@@ -126,7 +126,7 @@ def _mutate(plan_file, change):
             lambda d: d["steps"][0].update(cost="cheap"),
             r"steps\[0\]\.cost must be a number, got 'cheap'",
         ),
-        (lambda d: d["tower"].update(count=7), r"tower\.count is 7 but there are \d+ steps"),
+        (lambda d: d["tower"].update(count=7), r"tower\.count is 7 but the plan has \d+ steps"),
         (
             lambda d: d["steps"].append(dict(d["steps"][0])),
             r"steps\[\d+\]: object '\w+' is placed twice",

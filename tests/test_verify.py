@@ -276,7 +276,7 @@ def test_bad_calls_raise_parameter_errors(box_set, box_stack_plan):
     objects = objects_of(plan, box_set)
     with pytest.raises(ParameterError, match="needs a random generator or seed"):
         verify_plan(plan, objects, NOISE)
-    with pytest.raises(ParameterError, match="2 steps but 1 objects"):
+    with pytest.raises(ParameterError, match="2 steps but 1 object given"):
         verify_plan(plan, objects[:1])
     with pytest.raises(ParameterError, match="was given definition"):
         verify_plan(plan, objects[::-1])

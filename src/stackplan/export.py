@@ -21,6 +21,7 @@ from stackplan.errors import GeometryError, ParameterError
 from stackplan.fileio import atomic_write_bytes
 from stackplan.planfile import Plan
 from stackplan.render import color_of
+from stackplan.text import plural
 
 ROOT_NODE = "world"
 
@@ -46,7 +47,8 @@ def tower_scene(
     if up not in ("y", "z"):
         raise ParameterError(f"up must be 'y' or 'z', got {up!r}")
     if len(objects) != plan.count:
-        raise ParameterError(f"the plan has {plan.count} steps but {len(objects)} objects given")
+        steps, given = plural(plan.count, "step"), plural(len(objects), "object")
+        raise ParameterError(f"the plan has {steps} but {given} given")
     scene = trimesh.Scene(base_frame=ROOT_NODE)
     root = Y_UP_FROM_Z_UP if up == "y" else np.eye(4)
     scene.graph.update(frame_from=ROOT_NODE, frame_to=f"{ROOT_NODE}:{up}-up", matrix=root)

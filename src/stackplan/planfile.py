@@ -30,6 +30,7 @@ from stackplan.assets.objectdef import ObjectSet
 from stackplan.errors import PlanFileError
 from stackplan.fileio import atomic_write_json, read_json
 from stackplan.physics.pose import Pose
+from stackplan.text import plural
 
 PLAN_FORMAT = "stackplan.plan"
 PLAN_VERSION = 1
@@ -210,7 +211,8 @@ class Plan:
             raise fail("'tower' must be an object")
         if tower.get("count") != len(placements):
             raise fail(
-                f"tower.count is {tower.get('count')!r} but there are {len(placements)} steps"
+                f"tower.count is {tower.get('count')!r} but the plan has "
+                f"{plural(len(placements), 'step')}"
             )
         planner = data["planner"]
         if not isinstance(planner, dict) or "name" not in planner:

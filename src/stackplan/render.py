@@ -28,6 +28,7 @@ from stackplan.fileio import atomic_write_bytes
 from stackplan.physics.camera import Camera, Lighting, add_floor, capture, set_color
 from stackplan.physics.world import Body, World
 from stackplan.planfile import Plan
+from stackplan.text import plural
 
 #: Object colours, in plan order (cycled): muted, distinguishable, print-friendly.
 PALETTE: tuple[tuple[float, float, float], ...] = (
@@ -142,7 +143,8 @@ def tower_cameras(bounds: np.ndarray, params: RenderParams) -> list[Camera]:
 def build_scene(world: World, plan: Plan, objects: Sequence[ObjectDef]) -> list[Body]:
     """Add the plan's objects at their planned poses, each in its palette colour."""
     if len(objects) != plan.count:
-        raise ParameterError(f"the plan has {plan.count} steps but {len(objects)} objects given")
+        steps, given = plural(plan.count, "step"), plural(len(objects), "object")
+        raise ParameterError(f"the plan has {steps} but {given} given")
     bodies = []
     for index, (placement, obj) in enumerate(zip(plan.placements, objects, strict=True)):
         body = world.add(obj, definition="convex", pose=placement.pose)

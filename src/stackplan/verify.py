@@ -29,6 +29,7 @@ from stackplan.errors import ParameterError, PlanFileError
 from stackplan.physics.build import BuildParams, ObjectMotion, build_tower, placement_errors
 from stackplan.physics.world import SimParams
 from stackplan.planfile import Plan
+from stackplan.text import plural
 
 log = logging.getLogger(__name__)
 
@@ -144,7 +145,8 @@ def verify_plan(
     """
     params = params or BuildParams()
     if len(objects) != plan.count:
-        raise ParameterError(f"the plan has {plan.count} steps but {len(objects)} objects given")
+        steps, given = plural(plan.count, "step"), plural(len(objects), "object")
+        raise ParameterError(f"the plan has {steps} but {given} given")
     for placement, obj in zip(plan.placements, objects, strict=True):
         if placement.object_id != obj.id:
             raise ParameterError(

@@ -56,6 +56,9 @@ def test_demo_writes_every_output_and_prints_the_summary(capsys, tmp_path, quick
     ]
     printed = capsys.readouterr().out
     assert "objects in the tower : 2" in printed
+    assert "search               : stopped: every object was placed" in printed
+    assert data["tower"]["search"] == ["stopped: every object was placed"]
+    assert "stackplan demo: 2 demo stones, planner contact" in printed
     assert "stands               : yes" in printed
     # verified as the benchmark verifies: nominally and under a robot's placement errors
     rate = report["standing_rate"]

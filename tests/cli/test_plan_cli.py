@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import shutil
@@ -11,7 +12,8 @@ import sys
 import pytest
 
 from stackplan.cli.main import main
-from stackplan.planfile import load_plan
+from stackplan.cli.plan import outcome_lines
+from stackplan.planfile import Status, load_plan
 from stackplan.planning.registry import make_planner
 
 #: The paper's planner with short simulations.
@@ -110,18 +112,98 @@ def test_missing_objects_folder(tmp_path, capsys):
     assert "nowhere: objects folder not found" in capsys.readouterr().err
 
 
-def test_installed_command_runs(box_set, tmp_path):
+def test_installed_command_runs_quietly_with_worker_processes(box_set, tmp_path):
     exe = shutil.which("stackplan")
     command = [exe] if exe else [sys.executable, "-m", "stackplan.cli.main"]
     out = tmp_path / "plan.json"
-    args = ["plan", str(box_set.root), "--out", str(out), "--objects", "1", "--samples", "1"]
+    args = ["plan", str(box_set.root), "--out", str(out), "--objects", "2", "--samples", "1"]
     result = subprocess.run(
-        [*command, *args, *FAST],
+        [*command, *args, *FAST, "--param", "workers=2"],  # spawned workers import pybullet too
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=180,
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith(f"wrote {out}")
-    assert "layer 1" in result.stderr  # the progress display goes to stderr
-    assert load_plan(out).seed == 0
+    assert "pybullet" not in result.stdout + result.stderr
+    assert result.stderr == ""  # not a terminal: no progress bar either
+    assert load_plan(out).parameters["workers"] == 2
+
+
+def test_parameters_and_inputs_are_checked_before_the_output(box_set, tmp_path, capsys):
+    existing = tmp_path / "plan.json"
+    existing.write_text("keep me")
+    for args, message in [
+        (["--param", "foo=1"], r"planner 'contact': .*foo"),
+        (["--planner", "greedy", "--param", "foo=1"], r"planner 'greedy': .*foo"),
+        (["--sim", "time_step_s=-1"], r"time_step_s must be"),
+        (["--objects", "9"], r"n_objects must be between 1 and 5"),
+        (["--ids", "box0,rock"], r"no object with id 'rock'"),
+    ]:
+        assert _plan(box_set, existing, *args) == 2
+        err = capsys.readouterr().err
+        assert re.search(message, err) and "exists" not in err, (args, err)
+    assert main(["plan", str(tmp_path / "nowhere"), "--out", str(existing)]) == 2
+    assert "objects folder not found" in capsys.readouterr().err
+    assert existing.read_text() == "keep me"
+
+
+def _with(plan, **changes):
+    return dataclasses.replace(plan, **changes)
+
+
+def test_the_result_says_why_the_search_stopped_and_what_the_confirmation_dropped(
+    box_stack_plan,
+):
+    one = box_stack_plan([0.0])  # 1 of the 5 boxes
+    assert outcome_lines(_with(one, status=Status.NO_VALID_CANDIDATE)) == [
+        "stopped: no remaining object had a placement that stands"
+    ]
+    assert outcome_lines(_with(one, status=Status.LIMIT_REACHED, parameters={"max_layers": 1})) == [
+        "stopped: the layer limit was reached (max_layers=1)"
+    ]
+    confirmed = _with(
+        one,
+        status=Status.NO_VALID_CANDIDATE,
+        parameters={"confirm_trials": 10, "noise_mm": 2.0, "noise_deg": 2.0},
+        extra={"confirmation": {"found": 2, "dropped_at": [2]}},
+    )
+    assert outcome_lines(confirmed) == [
+        "stopped: no remaining object had a placement that stands (with 2 objects)",
+        "the final confirmation dropped the top object: the tower of 2 did not stand in a "
+        "nominal build and 10 builds with 2 mm, 2 deg placement errors",
+    ]
+    every = _with(
+        box_stack_plan([0.0] * 3),
+        status=Status.NO_VALID_CANDIDATE,
+        parameters={"confirm_trials": 0},
+        extra={"confirmation": {"found": 5, "dropped_at": [5, 4]}},
+    )
+    assert outcome_lines(every) == [
+        "stopped: every object was placed (with 5 objects)",
+        "the final confirmation dropped the top 2 objects: the tower of 5 and 4 did not stand in "
+        "a nominal build",
+    ]
+    kept = _with(one, extra={"confirmation": {"found": 1, "dropped_at": []}})
+    assert outcome_lines(kept) == ["stopped: every object was placed"]
+
+
+def test_the_result_line_of_a_plan(box_set, tmp_path, capsys, quick_contact):
+    params = [f"--param={key}={value}" for key, value in quick_contact.items()]
+    assert _plan(box_set, tmp_path / "p.json", "--ids", "box1", *params) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith(f"wrote {tmp_path / 'p.json'}: 1 of 1 object stacked, height ")
+    assert lines[1:] == ["  stopped: every object was placed"]
+
+
+@pytest.mark.parametrize("command", ["plan", "preprocess"])
+def test_help_is_short(command, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = capsys.readouterr().out
+    assert len(text.splitlines()) <= 45
+    assert "docs/parameters.md" in text
+    if command == "plan":
+        assert "the paper's planner (--planner greedy)" in text and "--samples N" in text
+        assert "lambda_steps" in text and "--lambda-steps" not in text

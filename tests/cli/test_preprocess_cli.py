@@ -101,10 +101,10 @@ def _bad_inputs(tmp_path):
     cases["empty scene"] = (nothing, [], "nothing.obj: the scan holds no vertices")
     nan = tmp_path / "nan.obj"
     nan.write_text("v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n")
-    cases["nan"] = (nan, [], "nan.obj: 1 vertices have NaN or infinite coordinates")
+    cases["nan"] = (nan, [], "nan.obj: 1 vertex with NaN or infinite coordinates")
     inf = tmp_path / "inf.obj"
     inf.write_text("v 0 0 0\nv 1 0 0\nv 0 1 -inf\nf 1 2 3\n")
-    cases["inf"] = (inf, [], "inf.obj: 1 vertices have NaN or infinite coordinates")
+    cases["inf"] = (inf, [], "inf.obj: 1 vertex with NaN or infinite coordinates")
     crumbs = _obj(tmp_path / "crumbs.obj", _box(0.01), _box(0.005, (0.1, 0, 0)))
     cases["nothing above threshold"] = (
         crumbs,
@@ -115,7 +115,14 @@ def _bad_inputs(tmp_path):
         [[1, 0, 0], [1.1, 0, 0], [1.1, 0.1, 0], [1, 0.1, 0]], [[0, 1, 2], [0, 2, 3]]
     )
     flat = _obj(tmp_path / "flat.obj", _box(0.05), quad)
-    cases["zero volume"] = (flat, [], "obj_001: zero volume")
+    cases["zero volume"] = (flat, [], f"{flat}: obj_001: zero volume")
+    triangle = tmp_path / "triangle.obj"
+    triangle.write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n")
+    cases["one triangle"] = (
+        triangle,
+        [],
+        f"{triangle}: obj_000: zero volume (only 1 usable face)",
+    )
     huge = _obj(tmp_path / "huge.obj", _box(2000.0))
     cases["2 km rock"] = (huge, [], "huge.obj: object 0 is 2000 m across")
     in_mm = _obj(tmp_path / "in_mm.obj", _box(200.0))
@@ -138,6 +145,7 @@ CASES = [
     "inf",
     "nothing above threshold",
     "zero volume",
+    "one triangle",
     "2 km rock",
     "absurd units",
     "points in mm read as m",
@@ -159,8 +167,8 @@ def test_bad_input_gives_one_line_error(tmp_path, capsys, case):
         *FAST,
     )
     assert code == 2
-    lines = [line for line in err.splitlines() if line.startswith("stackplan: error:")]
-    assert len(lines) == 1, err
+    lines = err.splitlines()  # the error alone: no progress bar before it
+    assert len(lines) == 1 and lines[0].startswith("stackplan: error: "), err
     assert message in lines[0]
     assert "Traceback" not in err
     assert not (tmp_path / "out").exists(), "a failed run leaves no output"
@@ -184,6 +192,49 @@ def test_same_box_in_mm_is_fine(tmp_path, capsys):
     obj = load_object_set(tmp_path / "o").objects[0]
     assert obj.mass_kg == pytest.approx(0.2**3 * 2650.0)
     assert np.allclose(sorted(obj.extents_m), [0.2] * 3)
+
+
+def test_rocks_checks_its_parameters_before_its_output(tmp_path, capsys):
+    existing = tmp_path / "scene.obj"
+    existing.write_text("keep me")
+    code, _, err = _run(capsys, "rocks", existing, "--count", 0)
+    assert code == 2 and "count" in err and "exists" not in err
+    code, out, _ = _run(capsys, "rocks", tmp_path / "one.obj", "--count", 1)
+    assert code == 0 and out.startswith(f"wrote {tmp_path / 'one.obj'}: 1 rock as a mesh")
+    assert existing.read_text() == "keep me"
+
+
+def test_the_scan_and_parameters_are_checked_before_the_output(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("keep me")
+    box = _obj(tmp_path / "box.obj", _box(0.1))
+    for scan, extra, message in [
+        (tmp_path / "nope.obj", [], "nope.obj: scan file not found"),
+        (box, ["--param", "colour=red"], "--param colour: no such parameter (known: "),
+        (box, ["--param", "coacd_mcts_iterations=0"], "coacd_mcts_iterations must be"),
+        (box, ["--units", "km"], "invalid choice: 'km'"),
+    ]:
+        try:
+            code, _, err = _run(capsys, "preprocess", scan, "--out", out, *extra)
+        except SystemExit as exc:  # argparse's own errors exit
+            code, err = exc.code, capsys.readouterr().err
+        assert code == 2 and message in err and "exists" not in err, err
+    code, _, err = _run(capsys, "preprocess", box, "--out", out, *FAST)
+    assert code == 2 and f"{out}: exists and is not empty; pass --overwrite" in err
+    assert (out / "keep.txt").read_text() == "keep me"
+
+
+def test_decomposition_parameters_go_through_param(tmp_path, capsys):
+    box = _obj(tmp_path / "box.obj", _box(0.1))
+    argv = ["preprocess", box, "--out", tmp_path / "o", "--cache", tmp_path / "c", *FAST]
+    code, out, err = _run(capsys, *argv, "--param", "max_parts=3", "--param", "voxel_m=0.004")
+    assert code == 0, err
+    assert out.startswith(f"wrote {tmp_path / 'o'}: 1 object from {box}")
+    parameters = load_object_set(tmp_path / "o").manifest["parameters"]
+    assert parameters["decomposition"]["max_parts"] == 3
+    assert parameters["decomposition"]["coacd_mcts_iterations"] == 10  # FAST's
+    assert parameters["reconstruction"]["voxel_m"] == 0.004
 
 
 def test_bad_parameter_is_one_line(tmp_path, capsys):
@@ -254,7 +305,7 @@ def test_a_folder_of_stones_in_cm(tmp_path, capsys):
     assert code == 0, err
     assert f"2 objects from {folder}" in out
     assert "  s1: 1.357 kg, 8.0 x 8.0 x 8.0 cm" in out and "  s2: 0.572 kg" in out
-    assert "dropped: 1 pieces besides the largest component of their file (largest 1.5 cm" in out
+    assert "dropped: 1 piece besides the largest component of their file (largest 1.5 cm" in out
     objects = load_object_set(tmp_path / "o")
     assert objects.ids == ("s1", "s2")
     assert objects.manifest["source"]["folder"] == str(folder)

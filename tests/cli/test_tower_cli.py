@@ -155,6 +155,25 @@ def test_bad_options_of_render_and_export(capsys, tmp_path, plan_file):
     assert "noise_mm must be a number >= 0" in capsys.readouterr().err
 
 
+def test_export_reads_the_plan_before_it_judges_the_output_name(capsys, tmp_path):
+    assert main(["export", str(tmp_path / "none.json"), "--out", str(tmp_path / "t.png")]) == 2
+    err = capsys.readouterr().err
+    assert "none.json: plan file not found" in err and ".glb" not in err
+
+
+def test_one_object_one_view_one_frame(capsys, tmp_path, plan_file):
+    path = plan_file([0.0])
+    png, gif, glb = tmp_path / "t.png", tmp_path / "b.gif", tmp_path / "t.glb"
+    small = ["--width", "48", "--height", "48", "--views", "1"]
+    assert main(["render", str(path), "--out", str(png), "--gif", str(gif), *small]) == 0
+    assert main(["export", str(path), "--out", str(glb)]) == 0
+    assert main(["verify", str(path), "--noise-mm", "1", "--trials", "1"]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {png} (1 view of 1 object)" in out and f"wrote {gif} (1 frame)" in out
+    assert f"wrote {glb} (1 object, y up)" in out
+    assert f"verify {path}: 1 object, " in out and "(1 of 1 trial, seed 0)" in out
+
+
 def _installed_command() -> str:
     beside = Path(sys.executable).with_name("stackplan")
     found = str(beside) if beside.exists() else shutil.which("stackplan")

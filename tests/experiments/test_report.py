@@ -9,6 +9,7 @@ from stackplan.experiments.report import (
     density_curve,
     format_table,
     load_records,
+    plot_counts,
     summarise,
     write_report,
 )
@@ -110,3 +111,20 @@ def test_parameters_shared_by_every_run_are_named_once(make_record):
     assert shared_parameters(records) == {"n_samples": 10}
     table = format_table(summarise(records), parameters=shared_parameters(records))
     assert table.startswith("All runs: n_samples = 10\n")
+
+
+def test_the_count_plot_labels_each_planner_on_the_axis(results_file):
+    records = load_records([results_file])
+    fig = plot_counts(records)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_xticklabels()]
+    assert labels == ["greedy", "better"] * 3  # a tick per box: planner by planner, cell by cell
+    boxes = np.array(ax.get_xticks())
+    assert np.all(np.diff(boxes) > 0)  # side by side, never on one spot
+    cells = [t.get_text().strip() for t in ax.child_axes[0].get_xticklabels()]
+    assert cells == ["n_samples=1", "n_samples=2", "n_samples=3"]  # under each group of boxes
+    one_cell = plot_counts([r for r in records if r.cell["n_samples"] == 1])
+    assert [t.get_text() for t in one_cell.axes[0].get_xticklabels()] == ["greedy", "better"]
+    assert (
+        one_cell.axes[0].child_axes == []
+    )  # nothing varies between cells: no "all runs" group label

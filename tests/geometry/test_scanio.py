@@ -102,7 +102,7 @@ def test_reader_errors(tmp_path):
     with pytest.raises(InputFileError, match="holds no vertices"):
         read_scan(tmp_path / "comments.obj")
     (tmp_path / "nan.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 inf 0\n")
-    with pytest.raises(GeometryError, match="2 vertices have NaN or infinite"):
+    with pytest.raises(GeometryError, match="2 vertices with NaN or infinite"):
         read_scan(tmp_path / "nan.obj")
     (tmp_path / "scan.xyz").write_text("0 0 0\n")
     with pytest.raises(InputFileError, match="unsupported scan format"):

@@ -39,6 +39,7 @@ from stackplan.errors import InputFileError, ParameterError
 from stackplan.experiments.results import RunRecord, read_results
 from stackplan.experiments.seeding import canonical_key
 from stackplan.fileio import atomic_write_bytes, atomic_write_json, atomic_write_text
+from stackplan.text import plural
 
 #: Plot file formats :func:`write_report` can write.
 FORMATS = ("png", "svg")
@@ -282,7 +283,7 @@ def plot_density(records: Sequence[RunRecord], *, metric: str = "count", title: 
             if not runs:
                 continue
             values = np.array([getattr(r, metric) for r in runs], dtype=float)
-            label = f"{cell_label(cell, axes_names)} ({len(runs)} runs)"
+            label = f"{cell_label(cell, axes_names)} ({plural(len(runs), 'run')})"
             curve = density_curve(values, grid)
             if curve is None:
                 panel.axvline(

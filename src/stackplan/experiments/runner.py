@@ -39,6 +39,7 @@ from stackplan.experiments.results import ResultsWriter, RunRecord, iter_records
 from stackplan.experiments.seeding import canonical_key, draw_run
 from stackplan.fileio import atomic_write_json
 from stackplan.physics.world import SimParams
+from stackplan.text import plural
 
 log = logging.getLogger(__name__)
 
@@ -218,7 +219,7 @@ def plan_runs(
         if cell[N_OBJECTS] > len(ids):
             raise ConfigError(
                 f"{config.source}: n_objects = {cell[N_OBJECTS]} but {object_set.root} holds "
-                f"only {len(ids)} objects; use a larger set (--objects DIR, made with "
+                f"only {plural(len(ids), 'object')}; use a larger set (--objects DIR, made with "
                 "`stackplan rocks` and `stackplan preprocess`)"
             )
         cells.append(cell)

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from stackplan.errors import ConfigError
+from stackplan.text import plural
 
 
 def canonical_key(cell: Mapping[str, Any]) -> str:
@@ -78,7 +79,8 @@ def draw_run(
     """
     if n_objects > len(object_ids):
         raise ConfigError(
-            f"n_objects = {n_objects} but the objects set holds only {len(object_ids)} objects"
+            f"n_objects = {n_objects} but the objects set holds only "
+            f"{plural(len(object_ids), 'object')}"
         )
     subset_seq, planner_seq, verify_seq = run_seed_sequence(base_seed, cell, repeat).spawn(3)
     rng = np.random.default_rng(subset_seq)

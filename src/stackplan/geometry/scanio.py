@@ -18,6 +18,7 @@ import numpy as np
 import trimesh
 
 from stackplan.errors import GeometryError, InputFileError, ParameterError
+from stackplan.text import plural
 
 UNIT_SCALE: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 MESH_SUFFIXES = (".obj", ".ply", ".stl")
@@ -236,7 +237,8 @@ def read_scan(path: str | os.PathLike[str], *, units: str = "m") -> Scan:
         raise InputFileError(f"{path}: the scan holds no vertices")
     if not np.all(np.isfinite(vertices)):
         bad = int(np.count_nonzero(~np.all(np.isfinite(vertices), axis=1)))
-        raise GeometryError(f"{path}: {bad} vertices have NaN or infinite coordinates")
+        vertices_text = plural(bad, "vertex", "vertices")
+        raise GeometryError(f"{path}: {vertices_text} with NaN or infinite coordinates")
     vertices = vertices * UNIT_SCALE[units]
     return Scan(path=path, vertices=vertices, faces=faces_or_none)
 
