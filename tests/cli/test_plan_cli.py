@@ -169,9 +169,9 @@ def test_the_result_says_why_the_search_stopped_and_what_the_confirmation_droppe
         extra={"confirmation": {"found": 2, "dropped_at": [2]}},
     )
     assert outcome_lines(confirmed) == [
-        "stopped: no remaining object had a placement that stands (with 2 objects)",
-        "the final confirmation dropped the top object: the tower of 2 did not stand in a "
-        "nominal build and 10 builds with 2 mm, 2 deg placement errors",
+        "stopped with 2 objects placed: no remaining object had a placement that stands",
+        "the final confirmation dropped the top object: the tower of 2 did not pass it (a "
+        "nominal build and 10 builds with 2 mm, 2 deg placement errors)",
     ]
     every = _with(
         box_stack_plan([0.0] * 3),
@@ -180,9 +180,9 @@ def test_the_result_says_why_the_search_stopped_and_what_the_confirmation_droppe
         extra={"confirmation": {"found": 5, "dropped_at": [5, 4]}},
     )
     assert outcome_lines(every) == [
-        "stopped: every object was placed (with 5 objects)",
-        "the final confirmation dropped the top 2 objects: the tower of 5 and 4 did not stand in "
-        "a nominal build",
+        "stopped with 5 objects placed: every object was placed",
+        "the final confirmation dropped the top 2 objects: the towers of 5 and 4 did not pass it "
+        "(a nominal build)",
     ]
     kept = _with(one, extra={"confirmation": {"found": 1, "dropped_at": []}})
     assert outcome_lines(kept) == ["stopped: every object was placed"]

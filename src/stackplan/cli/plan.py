@@ -146,22 +146,24 @@ def outcome_lines(plan: Plan) -> list[str]:
         reason = f"the layer limit was reached (max_layers={plan.parameters['max_layers']})"
     else:
         reason = STOP_REASONS[plan.status]
-    lines = [f"stopped: {reason}" + (f" (with {plural(found, 'object')})" if dropped else "")]
-    if dropped:
-        trials = int(plan.parameters.get("confirm_trials", 0))
-        builds = "a nominal build"
-        if trials:
-            builds += (
-                f" and {plural(trials, 'build')} with {plan.parameters.get('noise_mm', 0):g} mm, "
-                f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
-            )
-        towers = " and ".join(str(n) for n in dropped)
-        what = "the top object" if len(dropped) == 1 else f"the top {len(dropped)} objects"
-        lines.append(
-            f"the final confirmation dropped {what}: the tower of {towers} did not stand in "
-            f"{builds}"
+    if not dropped:
+        return [f"stopped: {reason}"]
+    trials = int(plan.parameters.get("confirm_trials", 0))
+    check = "a nominal build"
+    if trials:
+        check += (
+            f" and {plural(trials, 'build')} with {plan.parameters.get('noise_mm', 0):g} mm, "
+            f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
         )
-    return lines
+    if len(dropped) == 1:
+        what, towers = "the top object", f"the tower of {dropped[0]}"
+    else:
+        what = f"the top {len(dropped)} objects"
+        towers = "the towers of " + ", ".join(map(str, dropped[:-1])) + f" and {dropped[-1]}"
+    return [
+        f"stopped with {plural(found, 'object')} placed: {reason}",
+        f"the final confirmation dropped {what}: {towers} did not pass it ({check})",
+    ]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -173,7 +175,8 @@ def run(args: argparse.Namespace) -> int:
     ids = None
     if args.ids is not None:
         ids = [i.strip() for i in args.ids.split(",") if i.strip()]
-    select_objects(object_set, object_ids=ids, n_objects=args.objects, rng=np.random.default_rng())
+    # the selection checked now (run_planner draws the real subset from the seed)
+    select_objects(object_set, object_ids=ids, n_objects=args.objects, rng=np.random.default_rng(0))
     out: Path = args.out
     if out.exists() and out.is_dir():
         raise ParameterError(f"{out}: is a folder; --out must name a file")
