@@ -11,8 +11,8 @@ configuration, 10 samples per object) for each seed in several ways and prints t
    - ``before``: the loop as it was before issue 6 (a ``saveState`` per candidate), serial;
    - ``serial``: the loop now (the state saved once per object), one process;
    - ``parallel``: ``workers`` processes (this one and spawned workers, each with its own
-     world), started for the tower as ``stackplan plan --workers N`` does;
-   - ``early``: serial with the early stop (``--early-stop``, not the paper);
+     world), started for the tower as ``stackplan plan --planner greedy --param workers=N`` does;
+   - ``early``: serial with the early stop (``--param early_stop=true``, not the paper);
    - ``parallel+early``: both;
 
 3. where the time goes (the pybullet calls timed by category, the rest is Python);

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import logging
 import os
 import sys
@@ -24,13 +25,21 @@ from typing import IO
 log = logging.getLogger(__name__)
 
 
+@functools.cache
+def _c_library() -> ctypes.CDLL | None:
+    try:
+        return ctypes.CDLL(None)
+    except (OSError, TypeError):  # pragma: no cover - no C library of the process to load
+        return None
+
+
 def _flush_c_stdio() -> None:
     """Flush the C library's ``stdout`` buffer (``printf`` output of extension modules), so
     what was printed while a stream was redirected goes where it was redirected to."""
-    try:
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError, TypeError):  # pragma: no cover - no C library to flush
-        pass
+    library = _c_library()
+    if library is not None:
+        with contextlib.suppress(AttributeError):
+            library.fflush(None)
 
 
 @contextlib.contextmanager
