@@ -237,6 +237,18 @@ def test_decomposition_parameters_go_through_param(tmp_path, capsys):
     assert parameters["reconstruction"]["voxel_m"] == 0.004
 
 
+def test_the_decomposer_is_a_flag_and_its_settings_params():
+    from stackplan.cli.main import build_parser
+    from stackplan.cli.preprocess import params_from_args
+
+    argv = ["preprocess", "s.obj", "--out", "o", "--decomposer", "vhacd"]
+    args = build_parser().parse_args([*argv, "--param", "vhacd_fine_hulls=4"])
+    params = params_from_args(args)
+    assert params.decomposition.decomposer == "vhacd"
+    assert params.decomposition.vhacd_fine_hulls == 4
+    assert params.decomposition.max_parts == 32  # untouched: the default
+
+
 def test_bad_parameter_is_one_line(tmp_path, capsys):
     box = _obj(tmp_path / "box.obj", _box(0.1))
     code, _, err = _run(capsys, "preprocess", box, "--out", tmp_path / "o", "--density-kg-m3", -1)

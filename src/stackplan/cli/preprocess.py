@@ -41,8 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         usage="%(prog)s [-h] SCAN --out DIR [options]",
         description=(
             "Split a scene scan (a mesh or a point cloud) into objects, or read a folder of "
-            "mesh files, one object each; compute mass properties, decompose each object into "
-            "convex parts and write an objects set (a folder per object, objects.json)."
+            "mesh files, one object each; compute each object's mass properties and convex "
+            "parts; write an objects set (a folder per object, objects.json)."
         ),
         epilog="Every parameter, its default and its meaning: docs/parameters.md.",
     )
@@ -65,9 +65,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_dataclass_arguments(parser.add_argument_group("pipeline"), PreprocessParams)
     more = parser.add_argument_group(
         "decomposition and point clouds",
-        "Keys of --param: "
-        + ", ".join(field_names(DecompositionParams) + field_names(ReconstructionParams))
-        + ".",
+        "Keys of --param: " + ", ".join(_param_keys()) + ".",
+    )
+    add_dataclass_arguments(  # the one choice of the decomposition that is a flag too
+        more, DecompositionParams, exclude=set(field_names(DecompositionParams)) - {"decomposer"}
     )
     more.add_argument(
         "--param",
@@ -79,11 +80,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def _param_keys() -> list[str]:
+    """The keys ``--help`` lists for ``--param`` (every field of the nested classes that has
+    no flag of its own)."""
+    return [k for _, cls in _NESTED for k in field_names(cls) if k != "decomposer"]
+
+
 def params_from_args(args: argparse.Namespace) -> PreprocessParams:
     """The pipeline parameters given by the flags and ``--param`` (defaults otherwise)."""
     values = split_key_values(args.param, dict(_NESTED), flag="--param")
     top = dataclass_from_args(PreprocessParams, args)
-    nested = {name: cls(**values[name]) for name, cls in _NESTED}
+    nested = {name: dataclass_from_args(cls, args, **values[name]) for name, cls in _NESTED}
     return dataclasses.replace(top, **nested)
 
 
