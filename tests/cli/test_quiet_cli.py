@@ -12,6 +12,7 @@ import termios
 
 import pytest
 
+from stackplan.cli.main import verbosity
 from stackplan.planning.base import ProgressEvent
 from stackplan.planning.progress import TqdmProgress
 
@@ -100,3 +101,10 @@ def test_the_planner_bar_shows_a_best_cost_only_when_there_is_one():
     forced_off = _Terminal()
     _events(TqdmProgress(file=forced_off, disable=True), 0.25)
     assert forced_off.getvalue() == ""
+
+
+def test_verbosity_is_read_from_the_flags_before_the_subcommand():
+    assert verbosity(["-vv", "plan", "objects", "-v"]) == 2
+    assert verbosity(["--verbose", "verify", "p.json"]) == 1
+    assert verbosity(["plan", "-v"]) == 0  # the subcommand's arguments are not looked at
+    assert verbosity(["-v=3", "plan"]) == 0  # malformed: left to the full parser to report

@@ -37,7 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Plan target poses for stacking irregular rigid objects into tall towers.",
     )
     parser.add_argument("--version", action="version", version=f"stackplan {__version__}")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="more log output (-vv: debug, pybullet's banner included)",
+    )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(f"stackplan.cli.{name}").register(subparsers)
@@ -47,10 +53,13 @@ def build_parser() -> argparse.ArgumentParser:
 def verbosity(argv: Sequence[str] | None) -> int:
     """How many ``-v`` come before the subcommand. Read before the subcommands are imported,
     so what their imports log (pybullet's banner, at debug level) follows ``-v`` too."""
-    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    pre = argparse.ArgumentParser(add_help=False, allow_abbrev=False, exit_on_error=False)
     pre.add_argument("-v", "--verbose", action="count", default=0)
     pre.add_argument("rest", nargs=argparse.REMAINDER)
-    known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else list(argv))
+    try:
+        known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else list(argv))
+    except argparse.ArgumentError:  # the full parser reports it
+        return 0
     return known.verbose
 
 
