@@ -67,14 +67,14 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         "stackplan.geometry.decompose:DecompositionParams",
         "Convex decomposition",
-        "`stackplan preprocess --FIELD-NAME VALUE`; Python: "
-        "`PreprocessParams(decomposition=DecompositionParams(...))`. The coarse parts make "
+        "`stackplan preprocess SCAN --param KEY=VALUE` (`--decomposer` for `decomposer`); "
+        "Python: `PreprocessParams(decomposition=DecompositionParams(...))`. The coarse parts make "
         "`convex.urdf` (fast collision), the fine parts `full.urdf` (precise collision).",
     ),
     Section(
         "stackplan.preprocess:ReconstructionParams",
         "Point clouds",
-        "`stackplan preprocess --FIELD-NAME VALUE`, used only when the scan is bare points; "
+        "`stackplan preprocess SCAN --param KEY=VALUE`, used only when the scan is bare points; "
         "Python: `PreprocessParams(reconstruction=ReconstructionParams(...))`.",
     ),
     Section(
@@ -97,7 +97,7 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         "stackplan.planning.paper:PaperParams",
         "The `greedy` planner (the paper's)",
-        "`stackplan plan OBJECTS --planner greedy --FIELD-NAME VALUE` (`--samples N` for "
+        "`stackplan plan OBJECTS --planner greedy --param KEY=VALUE` (`--samples N` for "
         "`n_samples`); a sweep's `parameters = {...}`; Python: `run_planner(..., "
         'planner="greedy", parameters={...})`. How each maps to the paper: '
         "[paper-interpretation.md](paper-interpretation.md).",
@@ -105,7 +105,7 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         "stackplan.physics.world:SimParams",
         "Physics world",
-        "`stackplan plan --sim-FIELD-NAME VALUE`; a sweep's `[simulation]` table; Python: "
+        "`stackplan plan OBJECTS --sim KEY=VALUE`; a sweep's `[simulation]` table; Python: "
         "`run_planner(..., simulation=SimParams(...))`. Recorded in the plan file, and "
         "`verify` builds the tower with the plan's values.",
     ),
