@@ -10,25 +10,40 @@ random placement errors, each trial from its own child of the given generator, a
 *standing rate* is the fraction of trials in which the tower stands.
 
 Verification uses the precise ``full`` definition of every object by default and the physics
-parameters recorded in the plan.
+parameters recorded in the plan. The tower is built in pybullet (the engine the planners use)
+or, with ``engine="mujoco"``, in MuJoCo (:mod:`stackplan.physics.mujoco_build`: the same build
+and the same failure rules in a second engine, as a cross-check).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError, PlanFileError
-from stackplan.physics.build import BuildParams, ObjectMotion, build_tower, placement_errors
+from stackplan.physics.build import (
+    BuildParams,
+    BuildResult,
+    ObjectMotion,
+    build_tower,
+    placement_errors,
+)
 from stackplan.physics.world import SimParams
 from stackplan.planfile import Plan
+
+if TYPE_CHECKING:
+    from stackplan.export.mjcf import MujocoParams
+
+#: The physics engines a plan can be verified in.
+ENGINES = ("pybullet", "mujoco")
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +85,8 @@ class VerifyReport:
     trials: tuple[TrialResult, ...] = ()
     seconds: float = 0.0
     plan: Mapping[str, Any] = field(default_factory=dict)
+    engine: str = "pybullet"
+    engine_parameters: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def count(self) -> int:
@@ -83,6 +100,8 @@ class VerifyReport:
         return {
             "format": REPORT_FORMAT,
             "version": REPORT_VERSION,
+            "engine": self.engine,
+            "engine_parameters": dict(self.engine_parameters),
             "stands": self.stands,
             "standing_rate": self.standing_rate,
             "count": self.count,
@@ -118,6 +137,8 @@ def verify_plan(
     rng: np.random.Generator | int | None = None,
     progress: VerifyProgress | None = None,
     source: str = "plan",
+    engine: Literal["pybullet", "mujoco"] = "pybullet",
+    mujoco_params: MujocoParams | None = None,
 ) -> VerifyReport:
     """Build ``plan`` in physics as a robot would and judge whether the tower stands.
 
@@ -136,6 +157,10 @@ def verify_plan(
         nominal build and after each noisy trial.
     source : str
         How errors in the plan's simulation parameters name the plan (its path, say).
+    engine : {"pybullet", "mujoco"}
+        The physics engine that builds the tower (MuJoCo needs the ``mujoco`` package).
+    mujoco_params : MujocoParams, optional
+        MuJoCo's solver and contact settings (``engine="mujoco"`` only).
 
     Returns
     -------
@@ -143,6 +168,8 @@ def verify_plan(
         Its ``standing_rate`` is ``None`` without noise.
     """
     params = params or BuildParams()
+    if engine not in ENGINES:
+        raise ParameterError(f"engine must be 'pybullet' or 'mujoco', got {engine!r}")
     if len(objects) != plan.count:
         raise ParameterError(f"the plan has {plan.count} steps but {len(objects)} objects given")
     for placement, obj in zip(plan.placements, objects, strict=True):
@@ -159,8 +186,17 @@ def verify_plan(
     if progress is not None:
         progress(0, total)
     started = time.perf_counter()
+    engine_parameters: dict[str, Any] = {}
+    build: Callable[..., BuildResult] = build_tower
+    if engine == "mujoco":
+        from stackplan.export.mjcf import MujocoParams
+        from stackplan.physics.mujoco_build import build_tower_mujoco
 
-    nominal = build_tower(plan.placements, objects, params, simulation)
+        chosen = mujoco_params or MujocoParams()
+        engine_parameters = asdict(chosen)
+        build = functools.partial(build_tower_mujoco, mujoco_params=chosen)
+
+    nominal = build(plan.placements, objects, params, simulation)
     if progress is not None:
         progress(1, total)
 
@@ -168,19 +204,19 @@ def verify_plan(
     if params.noisy:
         for index, child in enumerate(generator.spawn(params.trials)):
             errors = placement_errors(plan.count, params, child)
-            build = build_tower(
+            trial = build(
                 plan.placements, objects, params, simulation, errors=errors, stop_on_failure=True
             )
-            failed = next((m for m in build.motions if not m.stands), None)
+            failed = next((m for m in trial.motions if not m.stands), None)
             trials.append(
                 TrialResult(
                     index=index,
-                    stands=build.stands(plan.count),
-                    placed=len(build.motions),
+                    stands=trial.stands(plan.count),
+                    placed=len(trial.motions),
                     failed_object=failed.object_id if failed else None,
                     failure=failed.failure if failed else None,
-                    max_displacement_mm=max((m.displacement_mm for m in build.motions), default=0),
-                    max_rotation_deg=max((m.rotation_deg for m in build.motions), default=0.0),
+                    max_displacement_mm=max((m.displacement_mm for m in trial.motions), default=0),
+                    max_rotation_deg=max((m.rotation_deg for m in trial.motions), default=0.0),
                 )
             )
             if progress is not None:
@@ -204,4 +240,6 @@ def verify_plan(
             "objects_root": plan.objects_root,
             "manifest_sha256": plan.manifest_sha256,
         },
+        engine=engine,
+        engine_parameters=engine_parameters,
     )

@@ -14,10 +14,11 @@ from tqdm import tqdm
 
 from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
 from stackplan.errors import ParameterError
+from stackplan.export.mjcf import MujocoParams
 from stackplan.fileio import atomic_write_json, dumps_json
 from stackplan.physics.build import BuildParams
 from stackplan.planfile import load_plan, load_plan_objects
-from stackplan.verify import VerifyReport, verify_plan
+from stackplan.verify import ENGINES, VerifyReport, verify_plan
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,7 +43,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
     parser.add_argument("--out", type=Path, default=None, help="also write the report here")
     parser.add_argument("--check", action="store_true", help="exit 1 when the tower does not stand")
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="pybullet",
+        help="physics engine that builds the tower (mujoco: pip install 'stackplan[mujoco]')",
+    )
     add_dataclass_arguments(parser.add_argument_group("verification"), BuildParams)
+    add_dataclass_arguments(
+        parser.add_argument_group("MuJoCo (with --engine mujoco)"), MujocoParams, prefix="mujoco-"
+    )
     parser.set_defaults(func=run)
 
 
@@ -50,7 +60,7 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
     """The human-readable report: one row per object, then the verdict."""
     p = report.params
     lines = [
-        f"verify {source}: {report.count} objects, {p.definition} definition, "
+        f"verify {source} in {report.engine}: {report.count} objects, {p.definition} definition, "
         f"settle {p.settle_s:g} s after each, hold {p.hold_s:g} s; "
         f"limits {p.displacement_mm:g} mm, {p.rotation_deg:g} deg, {p.speed_mm_s:g} mm/s",
         f"  {'#':>2}  {'object':<16} {'off mm':>7} {'drop mm':>8} {'rise mm':>8} "
@@ -79,6 +89,7 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     params = dataclass_from_args(BuildParams, args)
+    mujoco_params = dataclass_from_args(MujocoParams, args, prefix="mujoco-")
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     plan = load_plan(args.plan)
@@ -94,7 +105,14 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         report = verify_plan(
-            plan, objects, params, rng=args.seed, progress=progress, source=str(args.plan)
+            plan,
+            objects,
+            params,
+            rng=args.seed,
+            progress=progress,
+            source=str(args.plan),
+            engine=args.engine,
+            mujoco_params=mujoco_params,
         )
     finally:
         for bar in bars:
