@@ -159,9 +159,31 @@ def test_bad_options_of_render_and_export(capsys, tmp_path, plan_file):
     assert main(["render", str(path)]) == 2
     assert "nothing to write" in capsys.readouterr().err
     assert main(["export", str(path), "--out", str(tmp_path / "tower.png")]) == 2
-    assert "must end in .glb" in capsys.readouterr().err
+    assert "the suffix must be .glb, .xml, .sdf or .json" in capsys.readouterr().err
+    assert main(["export", str(path), "--out", str(tmp_path / "t.json"), "--base-frame", "1"]) == 2
+    assert "--base-frame '1': expected 3 or 7 finite numbers" in capsys.readouterr().err
     assert main(["verify", str(path), "--noise-mm", "-1"]) == 2
     assert "noise_mm must be a number >= 0" in capsys.readouterr().err
+
+
+def test_export_to_a_folder_writes_every_format_and_verify_runs_in_mujoco(
+    capsys, tmp_path, plan_file
+):
+    pytest.importorskip("mujoco")
+    path = plan_file([0.0, 0.0])
+    out = tmp_path / "tower"
+    assert main(["export", str(path), "--out", str(out), "--base-frame", "1,0,0"]) == 0
+    names = {"tower.glb", "scene.xml", "world.sdf", "pickplace.json", "urdf", "meshes"}
+    assert {p.name for p in out.iterdir()} == names
+    assert main(["export", str(path), "--out", str(out)]) == 2
+    assert "pass --overwrite" in capsys.readouterr().err
+    steps = json.loads((out / "pickplace.json").read_text())["steps"]
+    assert steps[0]["actions"][1]["position"][0] == pytest.approx(-1.0)
+    capsys.readouterr()
+    assert main(["verify", str(path), "--engine", "mujoco", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["engine"] == "mujoco"
+    assert report["stands"]
 
 
 def _installed_command() -> str:

@@ -230,7 +230,7 @@ def mjcf_text(
     def friction(value: float, *, pair: bool = False) -> str:
         values = [value, params.torsional_friction, params.rolling_friction]
         # a pair's friction has 5 values: two sliding, one torsional, two rolling
-        return _vec([value, *values] + [params.rolling_friction] if pair else values)
+        return _vec([value, *values, params.rolling_friction] if pair else values)
 
     assets: list[str] = []
     bodies: list[str] = []
