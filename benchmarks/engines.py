@@ -136,9 +136,12 @@ def main() -> None:
     ]
     if pairs:
         same = sum(a == b for a, b in pairs)
+        only_pb = sum(a and not b for a, b in pairs)
+        only_mj = sum(b and not a for a, b in pairs)
         print(
             f"noisy builds (the same placement errors in both engines): {same}/{len(pairs)} "
-            f"get the same verdict ({same / len(pairs):.0%})"
+            f"get the same verdict ({same / len(pairs):.0%}); {only_pb} stand only in "
+            f"pybullet, {only_mj} only in MuJoCo"
         )
     if rows:
         pb = sum(r["pybullet"].standing_rate or 0.0 for r in rows) / len(rows)
