@@ -67,3 +67,37 @@ def test_an_unknown_engine_is_refused(box_set, box_stack_plan):
     plan = box_stack_plan([0.0])
     with pytest.raises(ParameterError, match="engine must be"):
         verify_plan(plan, objects_of(plan, box_set), engine="ode")
+
+
+def test_a_two_part_box_rests_a_millimetre_up_in_both_engines(tmp_path, make_plan):
+    """pybullet keeps a 1 mm collision margin on each part of a compound shape; the MuJoCo
+    scene's rest gap reproduces it, while a one-part box touches in both."""
+    import trimesh
+
+    from stackplan.assets import load_object_set
+    from stackplan.assets.writer import write_manifest, write_object_folder
+    from stackplan.geometry.massprops import principal_frame
+    from stackplan.physics import Pose
+
+    box, props = principal_frame(trimesh.creation.box([0.1, 0.1, 0.05]), 2650.0, name="box")
+    halves = [
+        trimesh.intersections.slice_mesh_plane(box, normal, [0, 0, 0], cap=True)
+        for normal in ([1, 0, 0], [-1, 0, 0])
+    ]
+    for name, parts in (("one", [box]), ("two", halves)):
+        write_object_folder(
+            tmp_path / name,
+            object_id=name,
+            mesh=box,
+            convex_parts=parts,
+            fine_parts=parts,
+            props=props,
+        )
+    write_manifest(tmp_path, ["one", "two"])
+    object_set = load_object_set(tmp_path)
+    for name, gap_mm in (("one", 0.0), ("two", 1.0)):
+        plan = make_plan(object_set, [(name, Pose([0, 0, 0.027], [0, 0, 0, 1]))])
+        for engine in ("pybullet", "mujoco"):
+            report = verify_plan(plan, [object_set.get(name)], engine=engine)
+            rest_mm = 2.0 - report.objects[0].drop_mm  # released 2 mm up
+            assert rest_mm == pytest.approx(gap_mm, abs=0.1), (name, engine)
