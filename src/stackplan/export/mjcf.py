@@ -70,8 +70,8 @@ class MujocoParams:
         Contact stiffness as a mass-spring-damper: time constant and damping ratio. Smaller is
         stiffer (less sinking in); keep it at least twice the time step. 0.004 s, stiffer than
         MuJoCo's default 0.02 s, rests the stones as pybullet's hard contacts do (with the
-        default, stones rock several degrees more and a 3-stone tower that stands in pybullet
-        can fall).
+        default, a stone of a 3-stone tower of real stones turns 8 degrees as it settles, under
+        1 degree with 0.004 s).
     solimp_dmin, solimp_dmax, solimp_width_m : float
         Contact impedance (MuJoCo's ``solimp``; its defaults are 0.9, 0.95, 1 mm): how much of
         the constraint is enforced, rising from ``dmin`` at first touch to ``dmax`` at
