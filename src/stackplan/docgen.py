@@ -117,6 +117,13 @@ SECTIONS: tuple[Section, ...] = (
         "[verify.md](verify.md).",
     ),
     Section(
+        "stackplan.export.mjcf:MujocoParams",
+        "MuJoCo: exported scenes and the second judge",
+        "`stackplan export PLAN --out scene.xml --mujoco-FIELD-NAME VALUE` and "
+        "`stackplan verify PLAN --engine mujoco --mujoco-FIELD-NAME VALUE`. Why the defaults: "
+        "[exports.md](exports.md).",
+    ),
+    Section(
         "stackplan.render:RenderParams",
         "Pictures",
         "`stackplan render PLAN --FIELD-NAME VALUE`.",
