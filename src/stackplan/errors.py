@@ -36,3 +36,8 @@ class ConfigError(InputFileError):
 
 class PhysicsError(StackplanError):
     """The physics engine rejected a definition (for example a URDF that does not load)."""
+
+
+class ObservationError(InputFileError):
+    """An observation of a tower is malformed, or the tower it describes cannot be: objects
+    inside each other or the ground, or a tower that does not stand."""

@@ -16,6 +16,7 @@ import numpy as np
 
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
+from stackplan.observation import Observation
 from stackplan.paramcheck import is_integer
 from stackplan.physics.world import SimParams
 from stackplan.planfile import Plan
@@ -72,6 +73,7 @@ def run_planner(
     n_objects: int | None = None,
     simulation: SimParams | None = None,
     progress: ProgressCallback | None = None,
+    observed: Sequence[Observation] = (),
 ) -> Plan:
     """Plan a tower from ``object_set`` and return the complete plan.
 
@@ -91,6 +93,11 @@ def run_planner(
     simulation : SimParams, optional
     progress : callable, optional
         Receives the planner's :class:`~stackplan.planning.base.ProgressEvent` s.
+    observed : sequence of Observation, optional
+        Objects already placed (bottom first) at their observed world poses: the plan is the
+        rest of the tower on top of them (``stackplan replan``). Each must be among the objects
+        considered; the plan's first steps are theirs, marked ``extra["observed"]``. Only the
+        ``contact`` planner plans from an observed tower.
 
     Returns
     -------
@@ -102,9 +109,20 @@ def run_planner(
     simulation = simulation or SimParams()
     subset_rng, plan_rng = np.random.default_rng(int(seed)).spawn(2)
     objects = select_objects(object_set, object_ids=object_ids, n_objects=n_objects, rng=subset_rng)
+    considered = {obj.id for obj in objects}
+    outside = [o.object_id for o in observed if o.object_id not in considered]
+    if outside:
+        raise ParameterError(
+            f"observed object(s) {', '.join(outside)} are not among the objects considered"
+        )
     strategy = make_planner(planner, parameters, simulation=simulation)
     log.info("planning with %s over %d objects (seed %d)", planner, len(objects), seed)
-    result: PlanResult = strategy.plan(objects, rng=plan_rng, progress=progress)
+    if observed:
+        result: PlanResult = strategy.plan(
+            objects, rng=plan_rng, progress=progress, observed=observed
+        )
+    else:
+        result = strategy.plan(objects, rng=plan_rng, progress=progress)
     by_id = {obj.id: obj for obj in objects}
     placed = [by_id[p.object_id] for p in result.placements]
     height = tower_height_m(placed, [p.pose for p in result.placements])

@@ -15,6 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from stackplan.assets.objectdef import ObjectDef
+from stackplan.observation import Observation
 from stackplan.planfile import LayerRecord, Placement, Status
 
 
@@ -49,7 +50,12 @@ ProgressCallback = Callable[[ProgressEvent], None]
 
 @runtime_checkable
 class Planner(Protocol):
-    """A search strategy: ``plan(objects, rng=...)`` returns a :class:`PlanResult`."""
+    """A search strategy: ``plan(objects, rng=...)`` returns a :class:`PlanResult`.
+
+    ``observed`` (objects of ``objects`` already placed, bottom first, at their observed
+    poses) asks for the rest of the tower on top of them; a planner that cannot plan from an
+    observed tower raises :class:`~stackplan.errors.ParameterError` when it is not empty.
+    """
 
     name: str
 
@@ -63,4 +69,5 @@ class Planner(Protocol):
         *,
         rng: np.random.Generator,
         progress: ProgressCallback | None = None,
+        observed: Sequence[Observation] = (),
     ) -> PlanResult: ...

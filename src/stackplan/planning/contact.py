@@ -24,6 +24,11 @@ checked in physics only for the finalists, with a beam over the order.
    nominally or in more than one in ten noisy builds, its top stone is dropped. So a plan
    stands in verify's nominal build by construction.
 
+**From an observed tower** (``observed``, for ``stackplan replan`` and closed-loop execution):
+the search's first node is that tower, each observed object released at its observed pose
+(all dynamic) and settled; the observed objects get no placement error in the noisy builds,
+the confirmation never drops them, and the plan's first steps are theirs.
+
 The search's builds move on once the tower is at rest (``REST_SPEED_MM_S``); only the
 confirmation's nominal build runs verify's full times.
 """
@@ -41,6 +46,7 @@ import numpy as np
 from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
+from stackplan.observation import Observation
 from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
 from stackplan.physics.world import SimParams
 from stackplan.planfile import LayerRecord, Placement, Status
@@ -112,6 +118,7 @@ class _Node:
     build: TowerBuild | None  # nominal
     noisy: list[TowerBuild] = field(default_factory=list)  # with placement errors
     score: float = 0.0
+    observed: int = 0  # the first placements are an observed tower: no errors, never dropped
 
     @property
     def count(self) -> int:
@@ -170,10 +177,11 @@ class ContactPlanner:
         return build
 
     def _noisy_builds(self, node: _Node, rng: np.random.Generator) -> list[TowerBuild]:
-        """``noise_trials`` builds of ``node``'s tower, each with its own placement errors."""
+        """``noise_trials`` builds of ``node``'s tower, each with its own placement errors
+        (none for the observed objects: they are where they were seen)."""
         return [
-            self._build(node, placement_errors(node.count, self.noise, child))
-            for child in rng.spawn(self.params.noise_trials)
+            self._build(node, _observed_exactly(placement_errors(node.count, self.noise, c), node))
+            for c in rng.spawn(self.params.noise_trials)
         ]
 
     @staticmethod
@@ -264,17 +272,20 @@ class ContactPlanner:
 
     def _confirm(self, node: _Node, rng: np.random.Generator) -> tuple[_Node, list[int]]:
         """Drop top stones until the tower stands in 9 of 10 of ``confirm_trials`` noisy builds
-        from the ground up (and nominally). Returns the node kept and the counts dropped at."""
+        from the ground up (and nominally); the observed objects are never dropped. Returns
+        the node kept and the counts dropped at."""
         p = self.params
         dropped: list[int] = []
         placements, objects = list(node.placements), list(node.objects)
         allowed = p.confirm_trials // 10
-        while placements:
+        while len(placements) > node.observed:
             ok = self._stands(placements, objects)
             if ok and p.confirm_trials:
                 falls = 0
                 for child in rng.spawn(p.confirm_trials):
-                    errors = placement_errors(len(placements), self.noise, child)
+                    errors = _observed_exactly(
+                        placement_errors(len(placements), self.noise, child), node
+                    )
                     if not self._stands(placements, objects, errors):
                         falls += 1
                         if falls > allowed:
@@ -285,7 +296,7 @@ class ContactPlanner:
             dropped.append(len(placements))
             placements.pop()
             objects.pop()
-        kept = _Node(objects, placements, None, score=node.score)
+        kept = _Node(objects, placements, None, score=node.score, observed=node.observed)
         return kept, dropped
 
     # ------------------------------------------------------------------ search
@@ -296,7 +307,13 @@ class ContactPlanner:
         *,
         rng: np.random.Generator,
         progress: ProgressCallback | None = None,
+        observed: Sequence[Observation] = (),
     ) -> PlanResult:
+        """Plan a tower of ``objects``. With ``observed`` (objects of ``objects`` already
+        placed, bottom first, at their observed world poses) the search starts from that
+        tower: each observed object released at its pose, all dynamic, settled; its steps come
+        first in the plan (``extra["observed"]``), the confirmation never drops them, and the
+        rest of ``objects`` is planned on it."""
         p = self.params
         started = time.perf_counter()
         geometry_rng, check_rng, confirm_rng = rng.spawn(3)
@@ -304,7 +321,7 @@ class ContactPlanner:
             obj.id: shape_of(obj, resting=p.resting, random=p.random, yaws=p.yaws, rng=geometry_rng)
             for obj in objects
         }
-        root = _Node([], [], None)
+        root = _root(objects, observed)
         root.build = self._build(root)
         root.noisy = self._noisy_builds(root, check_rng)
         beam = [root]
@@ -312,6 +329,9 @@ class ContactPlanner:
         trace: list[LayerRecord] = []
         layer = 0
         status = Status.NO_VALID_CANDIDATE
+        if observed and root.count == len(objects):
+            status, beam = Status.ALL_PLACED, []
+            root.close()
         try:
             while beam:
                 layer_started = time.perf_counter()
@@ -378,12 +398,15 @@ class ContactPlanner:
             for node in beam:
                 node.close()
         kept, dropped = self._confirm(best, confirm_rng)
+        extra: dict[str, Any] = {"confirmation": {"found": best.count, "dropped_at": dropped}}
+        if observed:
+            extra["observed"] = [o.object_id for o in observed]
         return PlanResult(
             placements=tuple(kept.placements),
             status=Status.NO_VALID_CANDIDATE if dropped else status,
             trace=tuple(trace),
             planning_seconds=time.perf_counter() - started,
-            extra={"confirmation": {"found": best.count, "dropped_at": dropped}},
+            extra=extra,
         )
 
     def _tower(self, node: _Node, shapes: dict[str, Shape]) -> Tower:
@@ -409,6 +432,7 @@ class ContactPlanner:
                 placements=[*parent.placements, child.placement],
                 build=None,
                 score=parent.score + child.candidate.score,
+                observed=parent.observed,
             )
             if id(parent) not in used:
                 used.add(id(parent))
@@ -424,6 +448,29 @@ class ContactPlanner:
         for parent in beam:
             parent.close()
         return grown
+
+
+def _root(objects: Sequence[ObjectDef], observed: Sequence[Observation]) -> _Node:
+    """The search's first node: the observed tower (empty when nothing is observed)."""
+    by_id = {obj.id: obj for obj in objects}
+    ids = [o.object_id for o in observed]
+    unknown = [i for i in ids if i not in by_id]
+    if unknown:
+        raise ParameterError(
+            f"observed object(s) {', '.join(unknown)} are not among the objects to plan with"
+        )
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise ParameterError(f"object(s) {', '.join(twice)} observed twice")
+    placements = [
+        Placement(o.object_id, o.pose, 0.0, 0.0, 0.0, {"observed": True}) for o in observed
+    ]
+    return _Node([by_id[o.object_id] for o in observed], placements, None, observed=len(observed))
+
+
+def _observed_exactly(errors: list, node: _Node) -> list:
+    """``errors`` with none for ``node``'s observed objects (they are where they were seen)."""
+    return [None] * node.observed + errors[node.observed :]
 
 
 def make(*, simulation: SimParams | None = None, **parameters: Any) -> ContactPlanner:

@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
+from stackplan.observation import Observation
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import Body, SimParams, World
 from stackplan.planfile import LayerRecord, Placement, Status
@@ -835,7 +836,12 @@ class GreedyPlanner:
         *,
         rng: np.random.Generator,
         progress: ProgressCallback | None = None,
+        observed: Sequence[Observation] = (),
     ) -> PlanResult:
+        if observed:
+            raise ParameterError(
+                "replan needs the contact planner: greedy cannot plan from an observed tower"
+            )
         return next_best_pose_search(
             objects, rng=rng, params=self.params, simulation=self.simulation, progress=progress
         )

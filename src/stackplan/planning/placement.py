@@ -24,7 +24,7 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from stackplan.assets.objectdef import ObjectDef
+from stackplan.assets.objectdef import ObjectDef, load_object
 from stackplan.geometry import heightmap
 from stackplan.geometry.heightmap import HeightMap
 from stackplan.physics.pose import Pose
@@ -137,6 +137,16 @@ def collision_parts(obj: ObjectDef) -> list[trimesh.Trimesh]:
     return parts or [obj.load_mesh()]
 
 
+@functools.lru_cache(maxsize=64)
+def _surface_points(folder: str, sha256: str) -> np.ndarray:
+    """The surface points of the object in ``folder`` (copy before use), computed once per process
+    and object version (``sha256`` of its ``object.json``): closed-loop execution plans on the
+    same objects after every placement, and these points are most of a small search's time."""
+    return heightmap.union_surface_points(
+        collision_parts(load_object(folder)), spacing_m=CELL_M / 2
+    )
+
+
 def shape_of(
     obj: ObjectDef,
     *,
@@ -153,8 +163,7 @@ def shape_of(
     mesh: trimesh.Trimesh = obj.load_mesh()
     # heights from the convex parts that physics collides (its precise definition), not from
     # the scan: the parts bridge the scan's small hollows, by a millimetre or more
-    parts = collision_parts(obj)
-    points = heightmap.union_surface_points(parts, spacing_m=CELL_M / 2)
+    points = _surface_points(str(obj.folder), obj.sha256).copy()
     bases: list[tuple[Rotation, str]] = []
     if resting:
         poses = resting_poses(mesh, params=RestingParams(max_poses=resting), name=obj.id)
