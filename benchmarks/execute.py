@@ -6,8 +6,9 @@
 Every plan of every set is executed (:func:`stackplan.execute.execute_plan`) ``--trials``
 times at each level (``L`` mm and ``L`` degrees of placement error), open loop and closed loop
 (no observation noise), with the same seed, so both loops meet the same placement errors. The
-closed loop re-plans with the contact planner, the plan's parameters replaced by ``--param``
-(the re-planning budget; the default below is a cheap one). Prints one row per set, level and
+closed loop re-plans with the contact planner, the plan's parameters replaced by the budget
+(``--budget cheap``: :data:`BUDGET` and ``--param``; ``--budget plan``: the plan's own
+parameters and ``--param``). Prints one row per set, level and
 loop: the mean planned count, the mean count standing at the end, the standing rate (the
 planned count stands), the share of trials standing at the planned count or one lower, and the
 mean re-planning seconds per trial. ``--out`` writes one JSON line per plan, level and loop.
@@ -48,15 +49,32 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument(
+        "--budget",
+        choices=("cheap", "plan"),
+        default="cheap",
+        help="re-planning budget: cheap (BUDGET, updated by --param) or the plan's own",
+    )
+    parser.add_argument("--loops", default="open,closed", help="loops to run")
+    parser.add_argument(
+        "--replan", choices=("always", "needed"), default="always", help="closed loop: when"
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    budget = {**BUDGET, **dict(parse_param(t) for t in args.param)}
+    budget = {
+        **(BUDGET if args.budget == "cheap" else {}),
+        **dict(parse_param(t) for t in args.param),
+    }
     levels = [float(v) for v in args.levels.split(",")]
     sets = []
     for text in args.set:
         name, _, paths = text.partition("=")
         sets.append((name, [Path(p) for p in paths.split(",") if p]))
-    print(f"re-planning budget: {json.dumps(budget)}; {args.trials} trials, seed {args.seed}")
+    own = " the plan's own parameters updated with" if args.budget == "plan" else ""
+    print(
+        f"re-planning budget:{own} {json.dumps(budget)}, re-plan {args.replan}; "
+        f"{args.trials} trials, seed {args.seed}"
+    )
     lines: list[str] = []
     rows = []
     started = time.perf_counter()
@@ -67,9 +85,13 @@ def main() -> None:
             if plan.objects_root not in object_sets:
                 object_sets[plan.objects_root] = load_object_set(plan.objects_root)
         for level in levels:
-            for loop in ("open", "closed"):
+            for loop in args.loops.split(","):
                 params = ExecuteParams(
-                    trials=args.trials, noise_mm=level, noise_deg=level, loop=loop
+                    trials=args.trials,
+                    noise_mm=level,
+                    noise_deg=level,
+                    loop=loop,
+                    replan=args.replan,
                 )
                 reports = []
                 for path, plan in zip(paths, plans, strict=True):

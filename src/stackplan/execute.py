@@ -11,8 +11,11 @@ which some object has failed (fell, tipped, slid, ...).
   moved by an observation error drawn from the same model with ``observe_noise_mm`` and
   ``observe_noise_deg``) and the rest of the plan's objects are re-planned on the tower as
   observed (:func:`~stackplan.planning.api.run_planner` with ``observed``, the machinery of
-  ``stackplan replan``); the next object and its target come from the new plan. When a re-plan
-  places nothing more, the robot goes on with the last plan's next target.
+  ``stackplan replan``); the next object and its target come from the new plan. A new plan
+  that reaches fewer objects than the plan being followed is not taken: the robot goes on with
+  the followed plan's next target (so closed loop aims as high as open loop). With
+  ``replan="needed"`` the planner runs only when the rest of the plan followed, built on the
+  tower as observed, does not stand (the check is one nominal build).
 
 Per trial: the *count standing* (objects from the bottom up that stand at the end: the tower
 the robot leaves), whether the planned count stands, and the seconds spent re-planning. Trial
@@ -25,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -35,12 +38,13 @@ from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
 from stackplan.observation import Observation
-from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
+from stackplan.physics.build import BuildParams, TowerBuild, build_stands, placement_errors
 from stackplan.physics.camera import Lighting, capture
 from stackplan.physics.pose import Pose
-from stackplan.physics.world import World
+from stackplan.physics.world import SimParams, World
 from stackplan.planfile import Placement, Plan, Status, resolve_plan_objects
 from stackplan.planning.api import run_planner
+from stackplan.planning.contact import REST_SPEED_MM_S
 from stackplan.render import RenderParams, build_scene, compose, tower_bounds, tower_cameras
 from stackplan.verify import simulation_from_plan
 
@@ -69,11 +73,19 @@ class ExecuteParams:
     observe_noise_deg: float = field(
         default=0.0, metadata={"help": "closed loop: std of the observation's rotation, degrees"}
     )
+    replan: Literal["always", "needed"] = field(
+        default="always",
+        metadata={
+            "help": "closed loop: re-plan after every placement, or only when the rest of the "
+            "plan followed does not stand on the tower as observed"
+        },
+    )
 
     def __post_init__(self) -> None:
         paramcheck.integers(self, ("trials",), minimum=1)
         paramcheck.numbers(self, ("noise_mm", "noise_deg", "observe_noise_mm", "observe_noise_deg"))
         paramcheck.one_of(self, "loop", ("open", "closed"))
+        paramcheck.one_of(self, "replan", ("always", "needed"))
         paramcheck.typed(self)
 
 
@@ -86,7 +98,10 @@ class ReplanRecord:
     seconds: float
     planned: int  # objects the new plan puts on the observed tower
     next_object: str | None  # what the robot places next (None: nothing left to place)
-    fallback: bool  # the new plan placed nothing more: the last plan's next target is kept
+    #: "replanned": the new plan is followed; "kept: fewer": it reached fewer objects than the
+    #: plan followed, which is kept; "kept: stands" (``replan="needed"``): the rest of the plan
+    #: followed stands on the observed tower, no re-planning was run
+    outcome: str
 
 
 @dataclass(frozen=True)
@@ -160,7 +175,8 @@ class ExecuteReport:
 
     @property
     def replans(self) -> int:
-        return sum(len(t.replans) for t in self.trials)
+        """How many times the planner ran (over all trials)."""
+        return sum(r.outcome != "kept: stands" for t in self.trials for r in t.replans)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -207,6 +223,21 @@ def _observe(
     )
 
 
+def _still_stands(
+    observed: Sequence[Observation],
+    rest: Sequence[Placement],
+    by_id: Mapping[str, ObjectDef],
+    params: BuildParams,
+    simulation: SimParams,
+) -> bool:
+    """Does the rest of the plan followed stand on the tower as observed, built as the contact
+    planner checks a candidate (nominally, moving on once at rest)?"""
+    placements = [Placement(o.object_id, o.pose, 0.0, 0.0, 0.0) for o in observed]
+    placements += list(rest)
+    objects = [by_id[p.object_id] for p in placements]
+    return build_stands(placements, objects, params, simulation, rest_speed_mm_s=REST_SPEED_MM_S)
+
+
 def _trial(
     index: int,
     plan: Plan,
@@ -237,6 +268,21 @@ def _trial(
                 remaining = [i for i in plan.object_ids if i not in placed]
                 seed = int(replan_rng.integers(2**32))
                 started = time.perf_counter()
+                rest = steps[k + 1 :]
+                if params.replan == "needed" and _still_stands(
+                    observed, rest, by_id, build_params, simulation
+                ):
+                    replans.append(
+                        ReplanRecord(
+                            placed=len(placed),
+                            seed=seed,
+                            seconds=time.perf_counter() - started,
+                            planned=len(rest),
+                            next_object=rest[0].object_id if rest else None,
+                            outcome="kept: stands",
+                        )
+                    )
+                    continue
                 new = run_planner(
                     object_set,
                     planner="contact",
@@ -247,8 +293,9 @@ def _trial(
                     observed=observed,
                 )
                 seconds = time.perf_counter() - started
-                fallback = new.count <= len(placed)
-                if not fallback:
+                # a new plan that reaches fewer objects than the one followed is not taken
+                fewer = new.count < len(steps)
+                if not fewer:
                     steps = list(new.placements)
                 replans.append(
                     ReplanRecord(
@@ -257,7 +304,7 @@ def _trial(
                         seconds=seconds,
                         planned=new.count - len(placed),
                         next_object=steps[k + 1].object_id if len(steps) > k + 1 else None,
-                        fallback=fallback,
+                        outcome="kept: fewer" if fewer else "replanned",
                     )
                 )
         if ok:
@@ -387,12 +434,18 @@ def render_trial(
         for number, poses in enumerate(trial.poses, 1):
             for k, body in enumerate(bodies):
                 world.set_pose(body, poses[k] if k < len(poses) else hidden)
-            held = number == len(trial.poses) and len(trial.poses) > trial.placed
-            if held:
-                verdict = "stands" if trial.stands else f"{trial.standing} of {len(bodies)} stand"
+            last = number == len(trial.poses)
+            verdict = (
+                "stands"
+                if trial.stands
+                else f"{trial.failed_object} {trial.failure}, {trial.standing} standing"
+            )
+            if last and len(trial.poses) > trial.placed:
                 caption = f"{title}after the hold: {verdict}"
             else:
                 caption = f"{title}placed {number}: {trial.objects[number - 1]}"
+                if last:
+                    caption += f" · {verdict}"
             views = [capture(world, c, lighting=lighting).rgb for c in cameras]
             frames.append(compose(views, caption if params.caption else None))
     return frames
