@@ -73,6 +73,14 @@ class ExecuteParams:
     observe_noise_deg: float = field(
         default=0.0, metadata={"help": "closed loop: std of the observation's rotation, degrees"}
     )
+    judge: Literal["release", "settled"] = field(
+        default="release",
+        metadata={
+            "help": "release: verify's limits from where each object was released; settled: "
+            "from where it settled after its own placement (a stone released tilted that "
+            "settles back is not 'tipped')"
+        },
+    )
     replan: Literal["always", "needed"] = field(
         default="always",
         metadata={
@@ -86,6 +94,7 @@ class ExecuteParams:
         paramcheck.numbers(self, ("noise_mm", "noise_deg", "observe_noise_mm", "observe_noise_deg"))
         paramcheck.one_of(self, "loop", ("open", "closed"))
         paramcheck.one_of(self, "replan", ("always", "needed"))
+        paramcheck.one_of(self, "judge", ("release", "settled"))
         paramcheck.typed(self)
 
 
@@ -238,6 +247,36 @@ def _still_stands(
     return build_stands(placements, objects, params, simulation, rest_speed_mm_s=REST_SPEED_MM_S)
 
 
+def _settled_failures(build: TowerBuild, poses: Sequence[Sequence[Pose]]) -> list[str | None]:
+    """Each object's failure judged from where it settled after its own placement
+    (``poses[i][i]``): it *fell* (dropped farther than ``displacement_mm`` below its release,
+    while settling or later), came *off tower* (touched the ground, not being the first),
+    *moved* or *turned* farther than ``displacement_mm`` / ``rotation_deg`` since it settled,
+    or is still *moving* at the end of the hold; None where it stands."""
+    p = build.params
+    motions = build.result().motions
+    now = build.poses()
+    failures: list[str | None] = []
+    for i, m in enumerate(motions):
+        settled = poses[i][i]
+        moved_mm = float(np.linalg.norm(now[i].position - settled.position)) * 1000.0
+        turned = float(np.degrees((now[i].rotation * settled.rotation.inv()).magnitude()))
+        failures.append(
+            "fell"
+            if m.drop_mm > p.displacement_mm
+            else "off tower"
+            if build.grounded[i]
+            else "moved"
+            if moved_mm > p.displacement_mm
+            else "turned"
+            if turned > p.rotation_deg
+            else "moving"
+            if build.finished and m.final_speed_mm_s > p.speed_mm_s
+            else None
+        )
+    return failures
+
+
 def _trial(
     index: int,
     plan: Plan,
@@ -262,6 +301,8 @@ def _trial(
             step = steps[k]
             ok = build.place(step, by_id[step.object_id], errors[k] if noise.noisy else None)
             poses.append(build.poses())
+            if params.judge == "settled":
+                ok = not any(_settled_failures(build, poses))
             if ok and params.loop == "closed" and len(build) < plan.count:
                 observed = _observe(build, params, observe_rng)
                 placed = [o.object_id for o in observed]
@@ -311,16 +352,20 @@ def _trial(
             build.hold()
             poses.append(build.poses())
         result = build.result()
-    standing = next((m.index for m in result.motions if not m.stands), len(result.motions))
-    failed = next((m for m in result.motions if not m.stands), None)
+        failures = (
+            _settled_failures(build, poses)
+            if params.judge == "settled"
+            else [m.failure for m in result.motions]
+        )
+    standing = next((i for i, f in enumerate(failures) if f), len(failures))
     return ExecutionTrial(
         index=index,
         objects=tuple(m.object_id for m in result.motions),
         placed=len(result.motions),
         standing=standing,
         stands=standing == plan.count,
-        failed_object=failed.object_id if failed else None,
-        failure=failed.failure if failed else None,
+        failed_object=result.motions[standing].object_id if standing < len(failures) else None,
+        failure=failures[standing] if standing < len(failures) else None,
         replans=tuple(replans),
         poses=tuple(poses),
     )
