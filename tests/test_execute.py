@@ -3,6 +3,8 @@ re-plans after every placement and records it, both deterministic with a seed.""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from stackplan.errors import ParameterError
@@ -33,6 +35,17 @@ def test_open_loop_counts_what_stands_below_a_fall(box_set, box_stack_plan):
     (trial,) = report.trials
     assert trial.standing == 2 and not trial.stands and trial.failed_object == "box2"
     assert report.near_rate == 1.0 and report.standing_rate == 0.0
+
+
+def test_the_settled_judge_does_not_call_a_box_that_settles_back_tipped(box_set, box_stack_plan):
+    """Released turned by a large rotation error, a box settles flat again: verify's judge
+    (from the release pose) says it tipped, the settled judge that it stands."""
+    plan = box_stack_plan([0.0, 0.0])
+    params = ExecuteParams(trials=4, noise_mm=0.0, noise_deg=12.0)
+    release = execute_plan(plan, box_set, params, seed=1)
+    settled = execute_plan(plan, box_set, dataclasses.replace(params, judge="settled"), seed=1)
+    assert "tipped" in [t.failure for t in release.trials]
+    assert settled.standing_rate == 1.0 > release.standing_rate
 
 
 def test_closed_loop_replans_after_each_placement_and_records_it(box_set, quick_contact):

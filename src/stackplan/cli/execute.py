@@ -61,20 +61,22 @@ def report_lines(report: ExecuteReport, *, source: str) -> list[str]:
     """The human-readable report: one row per trial, then the summary."""
     p = report.params
     observe = (
-        f", observation noise {p.observe_noise_mm:g} mm / {p.observe_noise_deg:g} deg"
+        f" (re-plan {p.replan}), observation noise {p.observe_noise_mm:g} mm / "
+        f"{p.observe_noise_deg:g} deg"
         if p.loop == "closed"
         else ""
     )
     lines = [
         f"execute {source}: {report.planned} objects planned, {p.loop} loop, placement noise "
-        f"{p.noise_mm:g} mm / {p.noise_deg:g} deg{observe}, {len(report.trials)} trials "
-        f"(seed {report.seed})",
+        f"{p.noise_mm:g} mm / {p.noise_deg:g} deg{observe}, judged from the {p.judge} pose, "
+        f"{len(report.trials)} trials (seed {report.seed})",
         f"  {'#':>3}  {'placed':>6} {'standing':>8} {'replans':>7} {'replan s':>8}  result",
     ]
     for t in report.trials:
         result = "stands" if t.stands else f"{t.failed_object or '-'} {t.failure or 'not placed'}"
+        runs = sum(r.outcome != "kept: stands" for r in t.replans)
         lines.append(
-            f"  {t.index:>3}  {t.placed:>6} {t.standing:>8} {len(t.replans):>7} "
+            f"  {t.index:>3}  {t.placed:>6} {t.standing:>8} {runs:>7} "
             f"{t.replan_seconds:>8.1f}  {result}"
         )
     lines.append(
