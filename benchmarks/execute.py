@@ -57,9 +57,6 @@ def main() -> None:
     )
     parser.add_argument("--loops", default="open,closed", help="loops to run")
     parser.add_argument(
-        "--replan", choices=("always", "needed"), default="always", help="closed loop: when"
-    )
-    parser.add_argument(
         "--judge", choices=("release", "settled"), default="release", help="what stands"
     )
     parser.add_argument("--out", type=Path, default=None)
@@ -75,7 +72,7 @@ def main() -> None:
         sets.append((name, [Path(p) for p in paths.split(",") if p]))
     own = " the plan's own parameters updated with" if args.budget == "plan" else ""
     print(
-        f"re-planning budget:{own} {json.dumps(budget)}, re-plan {args.replan}, "
+        f"re-planning budget:{own} {json.dumps(budget)}, "
         f"judge {args.judge}; "
         f"{args.trials} trials, seed {args.seed}"
     )
@@ -95,7 +92,6 @@ def main() -> None:
                     noise_mm=level,
                     noise_deg=level,
                     loop=loop,
-                    replan=args.replan,
                     judge=args.judge,
                 )
                 reports = []

@@ -67,17 +67,6 @@ def test_closed_loop_replans_after_each_placement_and_records_it(box_set, quick_
     assert len(frames) == len(report.trials[0].poses) == report.trials[0].placed + 1
 
 
-def test_closed_loop_replans_only_when_needed(box_set, quick_contact):
-    """Without errors the rest of the plan stands on the tower as observed: no planner runs."""
-    plan = run_planner(box_set, parameters=quick_contact, seed=1, n_objects=3)
-    params = ExecuteParams(trials=1, noise_mm=0.0, noise_deg=0.0, loop="closed", replan="needed")
-    report = execute_plan(plan, box_set, params)
-    (trial,) = report.trials
-    assert trial.stands and trial.objects == plan.object_ids
-    assert [r.outcome for r in trial.replans] == ["kept: stands", "kept: stands"]
-    assert report.replans == 0
-
-
 @pytest.mark.parametrize(
     ("values", "message"),
     [({"trials": 0}, r"^trials must be"), ({"loop": "half"}, r"^loop must be 'open' or 'closed'")],

@@ -13,9 +13,7 @@ which some object has failed (fell, tipped, slid, ...).
   observed (:func:`~stackplan.planning.api.run_planner` with ``observed``, the machinery of
   ``stackplan replan``); the next object and its target come from the new plan. A new plan
   that reaches fewer objects than the plan being followed is not taken: the robot goes on with
-  the followed plan's next target (so closed loop aims as high as open loop). With
-  ``replan="needed"`` the planner runs only when the rest of the plan followed, built on the
-  tower as observed, does not stand (the check is one nominal build).
+  the followed plan's next target (so closed loop aims as high as open loop).
 
 Per trial: the *count standing* (objects from the bottom up that stand at the end: the tower
 the robot leaves), whether the planned count stands, and the seconds spent re-planning. Trial
@@ -38,13 +36,12 @@ from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
 from stackplan.observation import Observation
-from stackplan.physics.build import BuildParams, TowerBuild, build_stands, placement_errors
+from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
 from stackplan.physics.camera import Lighting, capture
 from stackplan.physics.pose import Pose
-from stackplan.physics.world import SimParams, World
+from stackplan.physics.world import World
 from stackplan.planfile import Placement, Plan, Status, resolve_plan_objects
 from stackplan.planning.api import run_planner
-from stackplan.planning.contact import REST_SPEED_MM_S
 from stackplan.render import RenderParams, build_scene, compose, tower_bounds, tower_cameras
 from stackplan.verify import simulation_from_plan
 
@@ -81,19 +78,11 @@ class ExecuteParams:
             "settles back is not 'tipped')"
         },
     )
-    replan: Literal["always", "needed"] = field(
-        default="always",
-        metadata={
-            "help": "closed loop: re-plan after every placement, or only when the rest of the "
-            "plan followed does not stand on the tower as observed"
-        },
-    )
 
     def __post_init__(self) -> None:
         paramcheck.integers(self, ("trials",), minimum=1)
         paramcheck.numbers(self, ("noise_mm", "noise_deg", "observe_noise_mm", "observe_noise_deg"))
         paramcheck.one_of(self, "loop", ("open", "closed"))
-        paramcheck.one_of(self, "replan", ("always", "needed"))
         paramcheck.one_of(self, "judge", ("release", "settled"))
         paramcheck.typed(self)
 
@@ -108,8 +97,7 @@ class ReplanRecord:
     planned: int  # objects the new plan puts on the observed tower
     next_object: str | None  # what the robot places next (None: nothing left to place)
     #: "replanned": the new plan is followed; "kept: fewer": it reached fewer objects than the
-    #: plan followed, which is kept; "kept: stands" (``replan="needed"``): the rest of the plan
-    #: followed stands on the observed tower, no re-planning was run
+    #: plan followed, which is kept
     outcome: str
 
 
@@ -232,21 +220,6 @@ def _observe(
     )
 
 
-def _still_stands(
-    observed: Sequence[Observation],
-    rest: Sequence[Placement],
-    by_id: Mapping[str, ObjectDef],
-    params: BuildParams,
-    simulation: SimParams,
-) -> bool:
-    """Does the rest of the plan followed stand on the tower as observed, built as the contact
-    planner checks a candidate (nominally, moving on once at rest)?"""
-    placements = [Placement(o.object_id, o.pose, 0.0, 0.0, 0.0) for o in observed]
-    placements += list(rest)
-    objects = [by_id[p.object_id] for p in placements]
-    return build_stands(placements, objects, params, simulation, rest_speed_mm_s=REST_SPEED_MM_S)
-
-
 def _settled_failures(build: TowerBuild, poses: Sequence[Sequence[Pose]]) -> list[str | None]:
     """Each object's failure judged from where it settled after its own placement
     (``poses[i][i]``): it *fell* (dropped farther than ``displacement_mm`` below its release,
@@ -309,21 +282,6 @@ def _trial(
                 remaining = [i for i in plan.object_ids if i not in placed]
                 seed = int(replan_rng.integers(2**32))
                 started = time.perf_counter()
-                rest = steps[k + 1 :]
-                if params.replan == "needed" and _still_stands(
-                    observed, rest, by_id, build_params, simulation
-                ):
-                    replans.append(
-                        ReplanRecord(
-                            placed=len(placed),
-                            seed=seed,
-                            seconds=time.perf_counter() - started,
-                            planned=len(rest),
-                            next_object=rest[0].object_id if rest else None,
-                            outcome="kept: stands",
-                        )
-                    )
-                    continue
                 new = run_planner(
                     object_set,
                     planner="contact",

@@ -21,6 +21,7 @@ from stackplan.execute import ExecuteParams, ExecuteReport, execute_plan, render
 from stackplan.fileio import atomic_write_json, dumps_json
 from stackplan.planfile import load_plan
 from stackplan.render import RenderParams, write_gif
+from stackplan.text import plural
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -67,16 +68,16 @@ def report_lines(report: ExecuteReport, *, source: str) -> list[str]:
         else ""
     )
     lines = [
-        f"execute {source}: {report.planned} objects planned, {p.loop} loop, placement noise "
-        f"{p.noise_mm:g} mm / {p.noise_deg:g} deg{observe}, judged from the {p.judge} pose, "
-        f"{len(report.trials)} trials (seed {report.seed})",
+        f"execute {source}: {plural(report.planned, 'object')} planned, {p.loop} loop, "
+        f"placement noise {p.noise_mm:g} mm / {p.noise_deg:g} deg{observe}, "
+        f"judged from the {p.judge} pose, "
+        f"{plural(len(report.trials), 'trial')} (seed {report.seed})",
         f"  {'#':>3}  {'placed':>6} {'standing':>8} {'replans':>7} {'replan s':>8}  result",
     ]
     for t in report.trials:
         result = "stands" if t.stands else f"{t.failed_object or '-'} {t.failure or 'not placed'}"
-        runs = sum(r.outcome != "kept: stands" for r in t.replans)
         lines.append(
-            f"  {t.index:>3}  {t.placed:>6} {t.standing:>8} {runs:>7} "
+            f"  {t.index:>3}  {t.placed:>6} {t.standing:>8} {len(t.replans):>7} "
             f"{t.replan_seconds:>8.1f}  {result}"
         )
     lines.append(
