@@ -124,6 +124,13 @@ SECTIONS: tuple[Section, ...] = (
         "[exports.md](exports.md).",
     ),
     Section(
+        "stackplan.execute:ExecuteParams",
+        "Simulated execution",
+        "`stackplan execute PLAN --FIELD-NAME VALUE`; Python: "
+        "`stackplan.execute.execute_plan(plan, objects, ExecuteParams(...))`. What it reports: "
+        "[execute.md](execute.md).",
+    ),
+    Section(
         "stackplan.render:RenderParams",
         "Pictures",
         "`stackplan render PLAN --FIELD-NAME VALUE`.",

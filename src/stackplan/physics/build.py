@@ -207,18 +207,65 @@ def _speed_mm_s(world: World, body: Body) -> float:
     return float((np.linalg.norm(linear) + np.linalg.norm(angular) * half_diagonal) * 1000.0)
 
 
-def _net_speed_mm_s(body: Body, start: Pose, end: Pose, seconds: float) -> float:
-    """The mean speed of the body's fastest point from ``start`` to ``end``, ``seconds`` apart,
-    bounded: net centre-of-mass displacement plus net rotation angle times half its diagonal,
-    divided by ``seconds``, mm/s."""
-    half_diagonal = 0.5 * float(np.linalg.norm(body.obj.extents_m))
+def _net_speed_mm_s(obj: ObjectDef, start: Pose, end: Pose, seconds: float) -> float:
+    """The mean speed of the object's fastest point from ``start`` to ``end``, ``seconds``
+    apart, bounded: net centre-of-mass displacement plus net rotation angle times half its
+    diagonal, divided by ``seconds``, mm/s."""
+    half_diagonal = 0.5 * float(np.linalg.norm(obj.extents_m))
     moved = float(np.linalg.norm(end.position - start.position))
     turned = float((end.rotation * start.rotation.inv()).magnitude())
     return (moved + turned * half_diagonal) * 1000.0 / seconds
 
 
-def _rotation_deg(a: Rotation, b: Rotation) -> float:
+def rotation_deg(a: Rotation, b: Rotation) -> float:
+    """The angle between two rotations, degrees."""
     return float(np.degrees((a * b.inv()).magnitude()))
+
+
+def motion_of(
+    index: int,
+    obj: ObjectDef,
+    pose: Pose,
+    *,
+    planned: Pose,
+    speed_from: tuple[Pose, float],
+    worst: np.ndarray,
+    shift_m: float,
+    grounded: bool,
+    params: BuildParams,
+    nominal: bool,
+    finished: bool,
+) -> ObjectMotion:
+    """How object ``index`` of a build moved, and its verdict: ``pose`` is where it is now,
+    ``speed_from`` its pose at the start of the speed window and the window's length (s),
+    ``worst`` its largest drop, rise, slide (mm), rotation (deg) and distance (mm) from its
+    target, ``shift_m`` how far it was pushed clear at release, ``grounded`` whether it touched
+    the ground (not being the first). A build stopped early (not ``finished``) is mid-motion:
+    only its final state says "moving". Any engine's build measures its objects with this."""
+    start, seconds = speed_from
+    speed = _net_speed_mm_s(obj, start, pose, seconds)
+    drop, rise, slide, turn, distance = (float(v) for v in worst)
+    shift_mm = shift_m * 1000.0
+    if nominal and shift_mm > params.displacement_mm:
+        failure: str | None = "inside"
+    else:
+        failure = classify(drop, rise, slide, turn, speed if finished else 0.0, params) or (
+            "off tower" if grounded else None
+        )
+    return ObjectMotion(
+        index=index,
+        object_id=obj.id,
+        displacement_mm=distance,
+        drop_mm=drop,
+        rise_mm=rise,
+        slide_mm=slide,
+        rotation_deg=turn,
+        final_speed_mm_s=float(speed),
+        release_shift_mm=shift_mm,
+        offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position)) * 1000.0,
+        rotation_from_plan_deg=rotation_deg(pose.rotation, planned.rotation),
+        failure=failure,
+    )
 
 
 def classify(
@@ -303,7 +350,7 @@ class TowerBuild:
         for i, body in enumerate(self.bodies):
             pose = world.pose(body)
             delta = (pose.position - self.targets[i].position) * 1000.0
-            turn = _rotation_deg(pose.rotation, self.targets[i].rotation)
+            turn = rotation_deg(pose.rotation, self.targets[i].rotation)
             self.worst[i] = np.maximum(
                 self.worst[i],
                 [
@@ -436,33 +483,19 @@ class TowerBuild:
         # every placement settles, so a build with objects has a speed window
         starts, seconds = self.speed_window if self.speed_window is not None else ((), 0.0)
         for i, (body, pose) in enumerate(zip(self.bodies, poses, strict=True)):
-            speed = _net_speed_mm_s(body, starts[i], pose, seconds)
-            drop, rise, slide, turn, distance = (float(v) for v in self.worst[i])
-            planned = self.placements[i].pose
-            shift_mm = self.shifts[i] * 1000.0
             motions.append(
-                ObjectMotion(
-                    index=i,
-                    object_id=body.obj.id,
-                    displacement_mm=distance,
-                    drop_mm=drop,
-                    rise_mm=rise,
-                    slide_mm=slide,
-                    rotation_deg=turn,
-                    final_speed_mm_s=float(speed),
-                    release_shift_mm=shift_mm,
-                    offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position))
-                    * 1000.0,
-                    rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
-                    # a build stopped early is mid-motion: only its final state says "moving"
-                    failure=(
-                        "inside"
-                        if self.nominal and shift_mm > params.displacement_mm
-                        else classify(
-                            drop, rise, slide, turn, speed if self.finished else 0.0, params
-                        )
-                        or ("off tower" if self.grounded[i] else None)
-                    ),
+                motion_of(
+                    i,
+                    body.obj,
+                    pose,
+                    planned=self.placements[i].pose,
+                    speed_from=(starts[i], seconds),
+                    worst=self.worst[i],
+                    shift_m=self.shifts[i],
+                    grounded=self.grounded[i],
+                    params=params,
+                    nominal=self.nominal,
+                    finished=self.finished,
                 )
             )
         height = max((float(world.aabb(b)[1, 2]) for b in self.bodies), default=0.0)

@@ -35,8 +35,9 @@ from stackplan.physics.build import (
     SPEED_WINDOW_S,
     BuildParams,
     BuildResult,
-    ObjectMotion,
     classify,
+    motion_of,
+    rotation_deg,
 )
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import SimParams
@@ -199,7 +200,7 @@ class MujocoTowerBuild:
         for i in range(self.placed):
             pose, target = self.pose(i), self.targets[i]
             delta = (pose.position - target.position) * 1000.0
-            turn = _rotation_deg(pose.rotation, target.rotation)
+            turn = rotation_deg(pose.rotation, target.rotation)
             self.worst[i] = np.maximum(
                 self.worst[i],
                 [-delta[2], delta[2], np.hypot(delta[0], delta[1]), turn, np.linalg.norm(delta)],
@@ -245,36 +246,19 @@ class MujocoTowerBuild:
         starts, seconds = self.speed_window if self.speed_window is not None else ((), 0.0)
         motions = []
         for i, pose in enumerate(poses):
-            obj = self.objects[i]
-            half_diagonal = 0.5 * float(np.linalg.norm(obj.extents_m))
-            moved = float(np.linalg.norm(pose.position - starts[i].position))
-            turned = float((pose.rotation * starts[i].rotation.inv()).magnitude())
-            speed = (moved + turned * half_diagonal) * 1000.0 / seconds
-            drop, rise, slide, turn, distance = (float(v) for v in self.worst[i])
-            planned = self.placements[i].pose
-            shift_mm = self.shifts[i] * 1000.0
             motions.append(
-                ObjectMotion(
-                    index=i,
-                    object_id=obj.id,
-                    displacement_mm=distance,
-                    drop_mm=drop,
-                    rise_mm=rise,
-                    slide_mm=slide,
-                    rotation_deg=turn,
-                    final_speed_mm_s=float(speed),
-                    release_shift_mm=shift_mm,
-                    offset_from_plan_mm=float(np.linalg.norm(pose.position - planned.position))
-                    * 1000.0,
-                    rotation_from_plan_deg=_rotation_deg(pose.rotation, planned.rotation),
-                    failure=(
-                        "inside"
-                        if self.nominal and shift_mm > params.displacement_mm
-                        else classify(
-                            drop, rise, slide, turn, speed if self.finished else 0.0, params
-                        )
-                        or ("off tower" if self.grounded[i] else None)
-                    ),
+                motion_of(
+                    i,
+                    self.objects[i],
+                    pose,
+                    planned=self.placements[i].pose,
+                    speed_from=(starts[i], seconds),
+                    worst=self.worst[i],
+                    shift_m=self.shifts[i],
+                    grounded=self.grounded[i],
+                    params=params,
+                    nominal=self.nominal,
+                    finished=self.finished,
                 )
             )
         height = max((self._top(i) for i in range(self.placed)), default=0.0)
@@ -283,10 +267,6 @@ class MujocoTowerBuild:
     def _top(self, i: int) -> float:
         """Highest point of object ``i`` now (of its full mesh's convex hull)."""
         return float(self.pose(i).transform_points(self.hulls[i])[:, 2].max())
-
-
-def _rotation_deg(a: Rotation, b: Rotation) -> float:
-    return float(np.degrees((a * b.inv()).magnitude()))
 
 
 def build_tower_mujoco(
