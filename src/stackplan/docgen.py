@@ -119,8 +119,8 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         "stackplan.export.mjcf:MujocoParams",
         "MuJoCo: exported scenes and the second judge",
-        "`stackplan export PLAN --out scene.xml --mujoco-FIELD-NAME VALUE` and "
-        "`stackplan verify PLAN --engine mujoco --mujoco-FIELD-NAME VALUE`. Why the defaults: "
+        "`stackplan export PLAN --out scene.xml --mujoco KEY=VALUE` and "
+        "`stackplan verify PLAN --engine mujoco --mujoco KEY=VALUE`. Why the defaults: "
         "[exports.md](exports.md).",
     ),
     Section(

@@ -70,6 +70,30 @@ def split_key_values(
     return values
 
 
+def add_mujoco_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--mujoco KEY=VALUE``: a MuJoCo setting (:class:`~stackplan.export.mjcf.MujocoParams`)."""
+    from stackplan.export.mjcf import MujocoParams
+
+    group = parser.add_argument_group(
+        f"MuJoCo ({what})", "Keys: " + ", ".join(field_names(MujocoParams)) + "."
+    )
+    group.add_argument(
+        "--mujoco",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a MuJoCo setting (docs/parameters.md); repeatable",
+    )
+
+
+def mujoco_parameters(args: argparse.Namespace):
+    """The MuJoCo settings of ``--mujoco KEY=VALUE`` (defaults for the others)."""
+    from stackplan.export.mjcf import MujocoParams
+
+    values = split_key_values(args.mujoco, {"mujoco": MujocoParams}, flag="--mujoco")["mujoco"]
+    return MujocoParams(**values)
+
+
 def progress_bar(**kwargs: Any):
     """A tqdm bar on stderr that draws only when stderr is a terminal (never ``\\r`` frames
     into a log file) and is cleared when it closes. Open it at the first update, not before

@@ -10,10 +10,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from stackplan.cli.common import add_command, add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import (
+    add_command,
+    add_mujoco_argument,
+    mujoco_parameters,
+)
 from stackplan.errors import ParameterError
 from stackplan.export.bundle import FOLDER_FILES, SUFFIXES, export_folder, write_format
-from stackplan.export.mjcf import MujocoParams
 from stackplan.export.pickplace import parse_base_frame
 from stackplan.planfile import load_plan, load_plan_objects
 from stackplan.text import plural
@@ -65,9 +68,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="height of the pre-place pose above the place pose, mm (default: 50)",
     )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing folder")
-    add_dataclass_arguments(
-        parser.add_argument_group("MuJoCo scene (.xml)"), MujocoParams, prefix="mujoco-"
-    )
+    add_mujoco_argument(parser, "the .xml scene")
     parser.set_defaults(func=run)
 
 
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if args.clearance_mm < 0:
         raise ParameterError(f"--clearance-mm must be >= 0, got {args.clearance_mm}")
     base = parse_base_frame(args.base_frame)
-    mujoco_params = dataclass_from_args(MujocoParams, args, prefix="mujoco-")
+    mujoco_params = mujoco_parameters(args)
     plan = load_plan(args.plan)
     _, objects = load_plan_objects(plan, args.objects, source=str(args.plan))
     suffix = out.suffix.lower()

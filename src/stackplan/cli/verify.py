@@ -10,9 +10,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from stackplan.cli.common import LazyBar, add_command, add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import (
+    LazyBar,
+    add_command,
+    add_dataclass_arguments,
+    add_mujoco_argument,
+    dataclass_from_args,
+    mujoco_parameters,
+)
 from stackplan.errors import ParameterError
-from stackplan.export.mjcf import MujocoParams
 from stackplan.fileio import atomic_write_json, dumps_json
 from stackplan.physics.build import BuildParams
 from stackplan.planfile import load_plan, load_plan_objects
@@ -50,9 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="physics engine that builds the tower (mujoco: pip install 'stackplan[mujoco]')",
     )
     add_dataclass_arguments(parser.add_argument_group("verification"), BuildParams)
-    add_dataclass_arguments(
-        parser.add_argument_group("MuJoCo (with --engine mujoco)"), MujocoParams, prefix="mujoco-"
-    )
+    add_mujoco_argument(parser, "with --engine mujoco")
     parser.set_defaults(func=run)
 
 
@@ -90,7 +94,7 @@ def report_lines(report: VerifyReport, *, source: str) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     params = dataclass_from_args(BuildParams, args)
-    mujoco_params = dataclass_from_args(MujocoParams, args, prefix="mujoco-")
+    mujoco_params = mujoco_parameters(args)
     if args.seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     plan = load_plan(args.plan)
