@@ -24,12 +24,14 @@ def test_replan_continues_a_plan_and_verify_builds_the_result(
     observed = save_observation(observations_of(plan.placements[:1]), tmp_path / "obs.json")
     out = tmp_path / "new.json"
     argv = ["replan", str(box_set.root), "--observed", str(observed), "--plan", str(plan_path)]
-    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    assert main([*argv, "--out", str(out), *_params(quick_contact)]) == 0
     new = load_plan(out)
     assert new.object_ids == plan.object_ids and new.seed == plan.seed
     assert [bool(p.extra.get("observed")) for p in new.placements] == [True, False, False]
     assert new.extra["observation"] == str(observed)
-    assert f"wrote {out}: 1 observed + 2 planned of 2 remaining" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert f"wrote {out}: 1 observed + 2 planned of 2 remaining" in captured.out
+    assert "\r" not in captured.err  # no progress bar frames when stderr is not a terminal
     assert main(["verify", str(out), "--check"]) == 0
     assert main([*argv, "--out", str(out)]) == 2  # exists without --overwrite
 

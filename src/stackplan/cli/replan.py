@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         tolerance_mm=args.tolerance_mm,
         source=str(args.observed),
     )
-    with TqdmProgress(disable=args.no_progress) as progress:
+    with TqdmProgress(disable=True if args.no_progress else None) as progress:
         new = run_planner(
             object_set,
             planner="contact",
