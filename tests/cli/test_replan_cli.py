@@ -90,7 +90,9 @@ def test_execute_reports_trials_and_writes_a_gif(box_stack_plan, tmp_path, capsy
     gif = tmp_path / "trial.gif"
     argv = ["execute", str(plan_path), "--trials", "2", "--noise-mm", "0", "--noise-deg", "0"]
     assert main([*argv, "--json", "--gif", str(gif), "--seed", "3"]) == 0
-    report = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    assert "\r" not in captured.err  # no progress bar frames when stderr is not a terminal
+    report = json.loads(captured.out)
     assert report["format"] == "stackplan.execute" and report["seed"] == 3
     assert report["standing_rate"] == 1.0 and report["mean_standing"] == 3.0
     assert report["parameters"]["loop"] == "open" and len(report["trials"]) == 2

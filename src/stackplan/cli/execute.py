@@ -11,10 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 from stackplan.assets import load_object_set
-from stackplan.cli.common import add_dataclass_arguments, dataclass_from_args
+from stackplan.cli.common import LazyBar, add_dataclass_arguments, dataclass_from_args
 from stackplan.cli.plan import parse_param
 from stackplan.errors import ParameterError, PlanFileError
 from stackplan.execute import ExecuteParams, ExecuteReport, execute_plan, render_trial
@@ -98,21 +96,15 @@ def run(args: argparse.Namespace) -> int:
     if not root:
         raise PlanFileError(f"{args.plan}: the plan names no objects folder; pass --objects")
     object_set = load_object_set(root)
-    with tqdm(
-        total=params.trials, unit="trial", desc="execute", file=sys.stderr, leave=False
-    ) as bar:
-
-        def progress(done: int, total: int) -> None:
-            bar.n = done
-            bar.refresh()
-
+    # the bar opens at the first trial, once the plan is checked: errors print alone
+    with LazyBar(unit="trial", desc="execute") as bar:
         report = execute_plan(
             plan,
             object_set,
             params,
             seed=args.seed,
             replan_overrides=overrides,
-            progress=progress,
+            progress=bar.show,
             source=str(args.plan),
         )
     data = report.to_dict()
