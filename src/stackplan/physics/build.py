@@ -289,7 +289,135 @@ def classify(
     return None
 
 
-class TowerBuild:
+class MeasuredBuild:
+    """What a tower build does whatever engine moves its objects: each object released at its
+    target (``placement``'s pose moved by its placement error) and pushed clear, left to
+    settle, the worst deviation of every object from its target kept at each checkpoint, and
+    each object's motion and verdict (:func:`motion_of`).
+
+    An engine's build supplies :meth:`poses`, :meth:`settle` (which also sets
+    :attr:`speed_window`), and the hooks :meth:`_release`, :meth:`_objects`,
+    :meth:`_touches_ground` and :meth:`_height`.
+    """
+
+    def __init__(self, params: BuildParams, *, nominal: bool, time_step_s: float) -> None:
+        self.params, self.nominal = params, nominal
+        self.settle_steps = max(1, round(params.settle_s / time_step_s))
+        self.hold_steps = max(1, round(params.hold_s / time_step_s))
+        self.placements: list[Placement] = []
+        self.targets: list[Pose] = []
+        self.shifts: list[float] = []
+        # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
+        self.worst: list[np.ndarray] = []
+        self.grounded: list[bool] = []  # an object above the first touched the ground
+        # the poses at the start of the last settling time's speed window, and its length (s)
+        self.speed_window: tuple[tuple[Pose, ...], float] | None = None
+        self.finished = False
+
+    # -- the engine's part -----------------------------------------------------------------
+    def poses(self) -> tuple[Pose, ...]:
+        """Where every object placed so far is now."""
+        raise NotImplementedError
+
+    def settle(self, steps: int) -> None:
+        """Simulate ``steps`` steps; keep in :attr:`speed_window` the poses at the start of
+        the window the speeds are measured over and its length."""
+        raise NotImplementedError
+
+    def _release(self, obj: ObjectDef, target: Pose) -> float:
+        """Put ``obj`` into the tower at ``target``, pushed clear of what it penetrates deeper
+        than ``penetration_mm``; how far it was moved, metres."""
+        raise NotImplementedError
+
+    def _objects(self) -> list[ObjectDef]:
+        """The objects placed so far, in order."""
+        raise NotImplementedError
+
+    def _touches_ground(self, index: int) -> bool:
+        raise NotImplementedError
+
+    def _height(self) -> float:
+        """The height of the tower now, metres."""
+        raise NotImplementedError
+
+    # -- the build -------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.placements)
+
+    def checkpoint(self) -> bool:
+        """Update the worst motions; True when some object has failed."""
+        failed = False
+        for i, pose in enumerate(self.poses()):
+            delta = (pose.position - self.targets[i].position) * 1000.0
+            turn = rotation_deg(pose.rotation, self.targets[i].rotation)
+            self.worst[i] = np.maximum(
+                self.worst[i],
+                [-delta[2], delta[2], np.hypot(delta[0], delta[1]), turn, np.linalg.norm(delta)],
+            )
+            failed |= classify(*self.worst[i][:4], 0.0, self.params) is not None
+            if i > 0 and not self.grounded[i] and self._touches_ground(i):
+                self.grounded[i] = True
+            failed |= self.grounded[i]
+        return failed
+
+    def place(
+        self,
+        placement: Placement,
+        obj: ObjectDef,
+        error: tuple[np.ndarray, Rotation] | None = None,
+    ) -> bool:
+        """Release ``obj`` at its target (``placement``'s pose moved by ``error``), let the
+        tower settle, and say whether every object still stands."""
+        target = placement.pose
+        if error is not None:
+            offset, turn = error
+            target = Pose.from_rotation(target.position + offset, turn * target.rotation)
+        shift = self._release(obj, target)
+        self.placements.append(placement)
+        self.targets.append(target)
+        self.shifts.append(shift)
+        self.worst.append(np.zeros(5))
+        self.grounded.append(False)
+        self.finished = False
+        self.settle(self.settle_steps)
+        return not self.checkpoint()
+
+    def hold(self) -> bool:
+        """The hold after the last object; whether every object still stands."""
+        self.settle(self.hold_steps)
+        failed = self.checkpoint()
+        self.finished = True
+        return not failed
+
+    def stands(self) -> bool:
+        """Every object placed so far stands (after the hold, if it has been held)."""
+        return self.result().stands(len(self))
+
+    def result(self) -> BuildResult:
+        """What the build measured: each object's motion, the height, the final poses."""
+        poses = self.poses()
+        # every placement settles, so a build with objects has a speed window
+        starts, seconds = self.speed_window if self.speed_window is not None else ((), 0.0)
+        motions = tuple(
+            motion_of(
+                i,
+                obj,
+                pose,
+                planned=self.placements[i].pose,
+                speed_from=(starts[i], seconds),
+                worst=self.worst[i],
+                shift_m=self.shifts[i],
+                grounded=self.grounded[i],
+                params=self.params,
+                nominal=self.nominal,
+                finished=self.finished,
+            )
+            for i, (obj, pose) in enumerate(zip(self._objects(), poses, strict=True))
+        )
+        return BuildResult(motions=motions, height_m=self._height(), poses=poses)
+
+
+class TowerBuild(MeasuredBuild):
     """A build in progress: objects placed one at a time into a world of their own, each left to
     settle, as the judge builds a plan, with every motion measured against its target.
 
@@ -315,21 +443,10 @@ class TowerBuild:
         nominal: bool = True,
         rest_speed_mm_s: float = 0.0,
     ) -> None:
-        self.params, self.simulation = params, simulation
-        self.nominal, self.rest_speed_mm_s = nominal, rest_speed_mm_s
-        self.settle_steps = max(1, round(params.settle_s / simulation.time_step_s))
-        self.hold_steps = max(1, round(params.hold_s / simulation.time_step_s))
+        super().__init__(params, nominal=nominal, time_step_s=simulation.time_step_s)
+        self.simulation, self.rest_speed_mm_s = simulation, rest_speed_mm_s
         self.world = World(simulation)
-        self.placements: list[Placement] = []
-        self.targets: list[Pose] = []
-        self.shifts: list[float] = []
         self.bodies: list[Body] = []
-        # per object: drop, rise, slide (mm), rotation (deg), distance (mm)
-        self.worst: list[np.ndarray] = []
-        self.grounded: list[bool] = []  # an object above the first touched the ground
-        # the poses at the start of the last settling time's speed window, and its length (s)
-        self.speed_window: tuple[tuple[Pose, ...], float] | None = None
-        self.finished = False
 
     def __enter__(self) -> TowerBuild:
         return self
@@ -339,33 +456,6 @@ class TowerBuild:
 
     def close(self) -> None:
         self.world.close()
-
-    def __len__(self) -> int:
-        return len(self.bodies)
-
-    def checkpoint(self) -> bool:
-        """Update the worst motions; True when some object has failed."""
-        world, params = self.world, self.params
-        failed = False
-        for i, body in enumerate(self.bodies):
-            pose = world.pose(body)
-            delta = (pose.position - self.targets[i].position) * 1000.0
-            turn = rotation_deg(pose.rotation, self.targets[i].rotation)
-            self.worst[i] = np.maximum(
-                self.worst[i],
-                [
-                    -delta[2],
-                    delta[2],
-                    np.hypot(delta[0], delta[1]),
-                    turn,
-                    np.linalg.norm(delta),
-                ],
-            )
-            failed |= classify(*self.worst[i][:4], 0.0, params) is not None
-            if i > 0 and not self.grounded[i] and world.count_contacts(body, world.ground_uid):
-                self.grounded[i] = True
-            failed |= self.grounded[i]
-        return failed
 
     def poses(self) -> tuple[Pose, ...]:
         """Where every object placed so far is now."""
@@ -411,38 +501,21 @@ class TowerBuild:
                 start, poses = end
         self.speed_window = (poses, (done - start) * time_step_s)
 
-    def place(
-        self,
-        placement: Placement,
-        obj: ObjectDef,
-        error: tuple[np.ndarray, Rotation] | None = None,
-    ) -> bool:
-        """Release ``obj`` at its target (``placement``'s pose moved by ``error``), let the
-        tower settle, and say whether every object still stands."""
-        target = placement.pose
-        if error is not None:
-            offset, turn = error
-            target = Pose.from_rotation(target.position + offset, turn * target.rotation)
-        world = self.world
-        body = world.add(obj, definition=self.params.definition, pose=target)
+    def _release(self, obj: ObjectDef, target: Pose) -> float:
+        body = self.world.add(obj, definition=self.params.definition, pose=target)
         tolerance_m = self.params.penetration_mm / 1000.0
-        shift = float(np.linalg.norm(push_clear(world, body, tolerance_m=tolerance_m)))
-        self.placements.append(placement)
+        shift = float(np.linalg.norm(push_clear(self.world, body, tolerance_m=tolerance_m)))
         self.bodies.append(body)
-        self.targets.append(target)
-        self.shifts.append(shift)
-        self.worst.append(np.zeros(5))
-        self.grounded.append(False)
-        self.finished = False
-        self.settle(self.settle_steps)
-        return not self.checkpoint()
+        return shift
 
-    def hold(self) -> bool:
-        """The hold after the last object; whether every object still stands."""
-        self.settle(self.hold_steps)
-        failed = self.checkpoint()
-        self.finished = True
-        return not failed
+    def _objects(self) -> list[ObjectDef]:
+        return [body.obj for body in self.bodies]
+
+    def _touches_ground(self, index: int) -> bool:
+        return bool(self.world.count_contacts(self.bodies[index], self.world.ground_uid))
+
+    def _height(self) -> float:
+        return max((float(self.world.aabb(b)[1, 2]) for b in self.bodies), default=0.0)
 
     def mark(self) -> BuildMark:
         """The state of the build now, to :meth:`rewind` to (:meth:`forget` it when done)."""
@@ -470,36 +543,6 @@ class TowerBuild:
 
     def forget(self, mark: BuildMark) -> None:
         self.world.remove_state(mark.state)
-
-    def stands(self) -> bool:
-        """Every object placed so far stands (after the hold, if it has been held)."""
-        return self.result().stands(len(self.bodies))
-
-    def result(self) -> BuildResult:
-        """What the build measured: each object's motion, the height, the final poses."""
-        world, params = self.world, self.params
-        motions = []
-        poses = self.poses()
-        # every placement settles, so a build with objects has a speed window
-        starts, seconds = self.speed_window if self.speed_window is not None else ((), 0.0)
-        for i, (body, pose) in enumerate(zip(self.bodies, poses, strict=True)):
-            motions.append(
-                motion_of(
-                    i,
-                    body.obj,
-                    pose,
-                    planned=self.placements[i].pose,
-                    speed_from=(starts[i], seconds),
-                    worst=self.worst[i],
-                    shift_m=self.shifts[i],
-                    grounded=self.grounded[i],
-                    params=params,
-                    nominal=self.nominal,
-                    finished=self.finished,
-                )
-            )
-        height = max((float(world.aabb(b)[1, 2]) for b in self.bodies), default=0.0)
-        return BuildResult(motions=tuple(motions), height_m=height, poses=poses)
 
 
 @dataclass(frozen=True)
@@ -534,13 +577,26 @@ def build_tower(
     with TowerBuild(
         params, simulation, nominal=errors is None, rest_speed_mm_s=rest_speed_mm_s
     ) as build:
-        for index, (placement, obj) in enumerate(zip(placements, objects, strict=True)):
-            error = None if errors is None else errors[index]
-            if not build.place(placement, obj, error) and stop_on_failure:
-                break
-        else:
-            build.hold()
-        return build.result()
+        return run_build(build, placements, objects, errors, stop_on_failure=stop_on_failure)
+
+
+def run_build(
+    build: MeasuredBuild,
+    placements: Sequence[Placement],
+    objects: Sequence[ObjectDef],
+    errors: Sequence[tuple[np.ndarray, Rotation]] | None,
+    *,
+    stop_on_failure: bool,
+) -> BuildResult:
+    """Place ``placements`` on ``build`` one at a time (with ``errors``, or none), hold the
+    tower unless a failure stopped it (``stop_on_failure``), and measure it."""
+    for index, (placement, obj) in enumerate(zip(placements, objects, strict=True)):
+        error = None if errors is None else errors[index]
+        if not build.place(placement, obj, error) and stop_on_failure:
+            break
+    else:
+        build.hold()
+    return build.result()
 
 
 def build_stands(

@@ -35,9 +35,8 @@ from stackplan.physics.build import (
     SPEED_WINDOW_S,
     BuildParams,
     BuildResult,
-    classify,
-    motion_of,
-    rotation_deg,
+    MeasuredBuild,
+    run_build,
 )
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import SimParams
@@ -74,12 +73,14 @@ def load_model(xml: str, *, gravcomp_bodies: Sequence[str] = ()) -> Any:
         raise PhysicsError(f"MuJoCo cannot compile the tower's scene ({exc})") from None
 
 
-class MujocoTowerBuild:
+class MujocoTowerBuild(MeasuredBuild):
     """A tower built in one MuJoCo model: :meth:`place` each object, then :meth:`hold`.
 
     The model (``MjModel``, fixed) is compiled once for the whole plan; the state (``MjData``)
-    changes as objects are placed. Mirrors :class:`stackplan.physics.build.TowerBuild`
-    without its planner-only parts (rest exit, mark and rewind).
+    changes as objects are placed, in the order of ``objects``. The release, the checkpoints
+    and the verdicts are :class:`~stackplan.physics.build.MeasuredBuild`'s, as pybullet's
+    :class:`~stackplan.physics.build.TowerBuild`'s, without its planner-only parts (rest exit,
+    mark and rewind).
     """
 
     def __init__(
@@ -91,10 +92,10 @@ class MujocoTowerBuild:
         *,
         nominal: bool = True,
     ) -> None:
+        super().__init__(params, nominal=nominal, time_step_s=mujoco_params.timestep_s)
         self.mujoco = import_mujoco()
         self.objects = list(objects)
-        self.params, self.simulation, self.mujoco_params = params, simulation, mujoco_params
-        self.nominal = nominal
+        self.simulation, self.mujoco_params = simulation, mujoco_params
         poses = [
             Pose([PARK_X_M + i, 0.0, PARK_Z_M], [0.0, 0.0, 0.0, 1.0])
             for i in range(len(self.objects))
@@ -117,16 +118,6 @@ class MujocoTowerBuild:
         self.qvel_address = [int(m.jnt_dofadr[m.body_jntadr[b]]) for b in self.body_ids]
         # parked objects float until placed; the top of each from its hull's vertices
         self.hulls = [o.load_mesh().convex_hull.vertices for o in self.objects]
-        self.settle_steps = max(1, round(params.settle_s / mujoco_params.timestep_s))
-        self.hold_steps = max(1, round(params.hold_s / mujoco_params.timestep_s))
-        self.placed = 0
-        self.targets: list[Pose] = []
-        self.placements: list[Placement] = []
-        self.shifts: list[float] = []
-        self.worst: list[np.ndarray] = []
-        self.grounded: list[bool] = []
-        self.speed_window: tuple[tuple[Pose, ...], float] | None = None
-        self.finished = False
         self.mujoco.mj_forward(m, self.data)
 
     # -- state ----------------------------------------------------------------------------
@@ -135,7 +126,7 @@ class MujocoTowerBuild:
         return Pose(q[:3].copy(), [q[4], q[5], q[6], q[3]])
 
     def poses(self) -> tuple[Pose, ...]:
-        return tuple(self.pose(i) for i in range(self.placed))
+        return tuple(self.pose(i) for i in range(len(self)))
 
     def set_pose(self, i: int, pose: Pose) -> None:
         a = self.qpos_address[i]
@@ -162,8 +153,8 @@ class MujocoTowerBuild:
                 found.append((dist, normal, b1))
         return found
 
-    def touches_ground(self, i: int) -> bool:
-        return any(other == 0 for _, _, other in self.contacts_of(i))
+    def _touches_ground(self, index: int) -> bool:
+        return any(other == 0 for _, _, other in self.contacts_of(index))
 
     def push_clear(self, i: int, *, tolerance_m: float, max_move_m: float = 0.1) -> float:
         """Move object ``i`` out of what it penetrates deeper than ``tolerance_m`` along the
@@ -194,79 +185,27 @@ class MujocoTowerBuild:
         self.speed_window = (self.poses(), (steps - lead) * self.mujoco_params.timestep_s)
         self.step(steps - lead)
 
-    def checkpoint(self) -> bool:
-        """Update the worst deviations; True when some object has failed."""
-        failed = False
-        for i in range(self.placed):
-            pose, target = self.pose(i), self.targets[i]
-            delta = (pose.position - target.position) * 1000.0
-            turn = rotation_deg(pose.rotation, target.rotation)
-            self.worst[i] = np.maximum(
-                self.worst[i],
-                [-delta[2], delta[2], np.hypot(delta[0], delta[1]), turn, np.linalg.norm(delta)],
-            )
-            failed |= classify(*self.worst[i][:4], 0.0, self.params) is not None
-            if i > 0 and not self.grounded[i] and self.touches_ground(i):
-                self.grounded[i] = True
-            failed |= self.grounded[i]
-        return failed
-
-    def place(self, placement: Placement, error: tuple[np.ndarray, Rotation] | None = None) -> bool:
-        """Release the next object at its target, let the tower settle; whether all stand."""
-        i = self.placed
-        if i >= len(self.objects):
-            raise ParameterError("every object of the build is already placed")
-        target = placement.pose
-        if error is not None:
-            offset, turn = error
-            target = Pose.from_rotation(target.position + offset, turn * target.rotation)
+    def _release(self, obj: ObjectDef, target: Pose) -> float:
+        i = len(self)
+        if i >= len(self.objects) or obj.id != self.objects[i].id:
+            expected = self.objects[i].id if i < len(self.objects) else "none"
+            raise ParameterError(f"placed {obj.id!r}, but the build's next object is {expected}")
         self.model.body_gravcomp[self.body_ids[i]] = 0.0
-        self.placed += 1
         self.set_pose(i, target)
-        shift = self.push_clear(i, tolerance_m=self.params.penetration_mm / 1000.0)
-        self.placements.append(placement)
-        self.targets.append(target)
-        self.shifts.append(shift)
-        self.worst.append(np.zeros(5))
-        self.grounded.append(False)
-        self.finished = False
-        self.settle(self.settle_steps)
-        return not self.checkpoint()
+        return self.push_clear(i, tolerance_m=self.params.penetration_mm / 1000.0)
 
-    def hold(self) -> bool:
-        self.settle(self.hold_steps)
-        failed = self.checkpoint()
-        self.finished = True
-        return not failed
+    def _objects(self) -> list[ObjectDef]:
+        return self.objects[: len(self)]
 
-    def result(self) -> BuildResult:
-        """Each placed object's motion, the height, the final poses (as pybullet's build)."""
-        params = self.params
-        poses = self.poses()
-        starts, seconds = self.speed_window if self.speed_window is not None else ((), 0.0)
-        motions = []
-        for i, pose in enumerate(poses):
-            motions.append(
-                motion_of(
-                    i,
-                    self.objects[i],
-                    pose,
-                    planned=self.placements[i].pose,
-                    speed_from=(starts[i], seconds),
-                    worst=self.worst[i],
-                    shift_m=self.shifts[i],
-                    grounded=self.grounded[i],
-                    params=params,
-                    nominal=self.nominal,
-                    finished=self.finished,
-                )
-            )
-        height = max((self._top(i) for i in range(self.placed)), default=0.0)
-        return BuildResult(motions=tuple(motions), height_m=height, poses=poses)
-
-    def _top(self, i: int) -> float:
-        """Highest point of object ``i`` now (of its full mesh's convex hull)."""
-        return float(self.pose(i).transform_points(self.hulls[i])[:, 2].max())
+    def _height(self) -> float:
+        """Highest point of the objects placed (of their full meshes' convex hulls)."""
+        return max(
+            (
+                float(self.pose(i).transform_points(self.hulls[i])[:, 2].max())
+                for i in range(len(self))
+            ),
+            default=0.0,
+        )
 
 
 def build_tower_mujoco(
@@ -285,10 +224,4 @@ def build_tower_mujoco(
     build = MujocoTowerBuild(
         objects, params, simulation, mujoco_params or MujocoParams(), nominal=errors is None
     )
-    for index, placement in enumerate(placements):
-        error = None if errors is None else errors[index]
-        if not build.place(placement, error) and stop_on_failure:
-            break
-    else:
-        build.hold()
-    return build.result()
+    return run_build(build, placements, objects, errors, stop_on_failure=stop_on_failure)
