@@ -272,16 +272,24 @@ def resolve_plan_objects(plan: Plan, objects: ObjectSet, *, source: str = "plan"
     return resolved
 
 
-def load_plan_objects(
+def load_plan_object_set(
     plan: Plan, objects_root: str | Path | None = None, *, source: str = "plan"
-) -> tuple[ObjectSet, list]:
-    """Load the plan's objects set (from ``objects_root`` or the path in the plan)."""
+) -> ObjectSet:
+    """The plan's objects set, from ``objects_root`` or the path in the plan."""
     from stackplan.assets.objectdef import load_object_set
 
     root = objects_root if objects_root is not None else plan.objects_root
     if not root:
         raise PlanFileError(f"{source}: the plan names no objects folder; pass one")
-    object_set = load_object_set(root)
+    return load_object_set(root)
+
+
+def load_plan_objects(
+    plan: Plan, objects_root: str | Path | None = None, *, source: str = "plan"
+) -> tuple[ObjectSet, list]:
+    """The plan's objects set (:func:`load_plan_object_set`) and the definition of each
+    placement, hash-checked (:func:`resolve_plan_objects`)."""
+    object_set = load_plan_object_set(plan, objects_root, source=source)
     return object_set, resolve_plan_objects(plan, object_set, source=source)
 
 

@@ -11,13 +11,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from stackplan.assets import load_object_set
 from stackplan.cli.common import LazyBar, add_dataclass_arguments, dataclass_from_args
 from stackplan.cli.plan import parse_param
-from stackplan.errors import ParameterError, PlanFileError
+from stackplan.errors import ParameterError
 from stackplan.execute import ExecuteParams, ExecuteReport, execute_plan, render_trial
 from stackplan.fileio import atomic_write_json, dumps_json
-from stackplan.planfile import load_plan
+from stackplan.planfile import load_plan, load_plan_object_set
 from stackplan.render import RenderParams, write_gif
 from stackplan.text import plural
 
@@ -92,10 +91,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seed must be >= 0, got {args.seed}")
     overrides = dict(parse_param(text) for text in args.param)
     plan = load_plan(args.plan)
-    root = args.objects if args.objects is not None else plan.objects_root
-    if not root:
-        raise PlanFileError(f"{args.plan}: the plan names no objects folder; pass --objects")
-    object_set = load_object_set(root)
+    object_set = load_plan_object_set(plan, args.objects, source=str(args.plan))
     # the bar opens at the first trial, once the plan is checked: errors print alone
     with LazyBar(unit="trial", desc="execute") as bar:
         report = execute_plan(
