@@ -36,7 +36,13 @@ from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
 from stackplan.observation import Observation
-from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
+from stackplan.physics.build import (
+    BuildParams,
+    TowerBuild,
+    placement_errors,
+    rotation_deg,
+    with_error,
+)
 from stackplan.physics.camera import Lighting, capture
 from stackplan.physics.pose import Pose
 from stackplan.physics.world import World
@@ -173,7 +179,7 @@ class ExecuteReport:
     @property
     def replans(self) -> int:
         """How many times the planner ran (over all trials)."""
-        return sum(r.outcome != "kept: stands" for t in self.trials for r in t.replans)
+        return sum(len(t.replans) for t in self.trials)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -210,13 +216,8 @@ def _observe(
     noise = BuildParams(noise_mm=params.observe_noise_mm, noise_deg=params.observe_noise_deg)
     errors = placement_errors(len(poses), noise, rng)
     return tuple(
-        Observation(
-            body.obj.id,
-            Pose.from_rotation(pose.position + offset, turn * pose.rotation)
-            if noise.noisy
-            else pose,
-        )
-        for body, pose, (offset, turn) in zip(build.bodies, poses, errors, strict=True)
+        Observation(body.obj.id, with_error(pose, error) if noise.noisy else pose)
+        for body, pose, error in zip(build.bodies, poses, errors, strict=True)
     )
 
 
@@ -233,7 +234,7 @@ def _settled_failures(build: TowerBuild, poses: Sequence[Sequence[Pose]]) -> lis
     for i, m in enumerate(motions):
         settled = poses[i][i]
         moved_mm = float(np.linalg.norm(now[i].position - settled.position)) * 1000.0
-        turned = float(np.degrees((now[i].rotation * settled.rotation.inv()).magnitude()))
+        turned = rotation_deg(now[i].rotation, settled.rotation)
         failures.append(
             "fell"
             if m.drop_mm > p.displacement_mm

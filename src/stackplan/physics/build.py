@@ -217,6 +217,13 @@ def _net_speed_mm_s(obj: ObjectDef, start: Pose, end: Pose, seconds: float) -> f
     return (moved + turned * half_diagonal) * 1000.0 / seconds
 
 
+def with_error(pose: Pose, error: tuple[np.ndarray, Rotation]) -> Pose:
+    """``pose`` moved by a placement error (offset (3,) m, rotation in the world frame), as
+    :func:`placement_errors` draws them."""
+    offset, turn = error
+    return Pose.from_rotation(pose.position + offset, turn * pose.rotation)
+
+
 def rotation_deg(a: Rotation, b: Rotation) -> float:
     """The angle between two rotations, degrees."""
     return float(np.degrees((a * b.inv()).magnitude()))
@@ -368,10 +375,7 @@ class MeasuredBuild:
     ) -> bool:
         """Release ``obj`` at its target (``placement``'s pose moved by ``error``), let the
         tower settle, and say whether every object still stands."""
-        target = placement.pose
-        if error is not None:
-            offset, turn = error
-            target = Pose.from_rotation(target.position + offset, turn * target.rotation)
+        target = placement.pose if error is None else with_error(placement.pose, error)
         shift = self._release(obj, target)
         self.placements.append(placement)
         self.targets.append(target)
