@@ -257,12 +257,19 @@ def load_plan(path: str | Path) -> Plan:
     return Plan.from_dict(data, source=str(path))
 
 
-def resolve_plan_objects(plan: Plan, objects: ObjectSet, *, source: str = "plan") -> list:
-    """The :class:`ObjectDef` of each placement, checking that no object changed since planning."""
+def resolve_plan_objects(
+    plan: Plan,
+    objects: ObjectSet,
+    *,
+    source: str = "plan",
+    ids: Sequence[str] | None = None,
+) -> list:
+    """The :class:`ObjectDef` of each placement (or of each of ``ids``), checking that no
+    object changed since planning."""
     resolved = []
-    for placement in plan.placements:
-        obj = objects.get(placement.object_id)
-        expected = plan.object_hashes.get(placement.object_id)
+    for object_id in plan.object_ids if ids is None else ids:
+        obj = objects.get(object_id)
+        expected = plan.object_hashes.get(object_id)
         if expected and expected != obj.sha256:
             raise PlanFileError(
                 f"{source}: object {obj.id!r} changed since the plan was made "

@@ -77,6 +77,13 @@ def test_a_malformed_or_inconsistent_observation_is_one_line_naming_the_file(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err == f"stackplan: error: {observed}: objects[0] is missing 'position'\n"
+    out.write_text("{}")  # an existing output is reported only once the inputs are good
+    assert main(argv) == 2
+    assert "objects[0] is missing 'position'" in capsys.readouterr().err
+    observed.write_text(json.dumps({**bad, "objects": []}))
+    assert main([*argv, "--param", "no_such=1"]) == 2
+    assert "no_such" in capsys.readouterr().err
+    out.unlink()
     sunk = {"object": "box0", "position": [0, 0, 0.01], "quaternion_xyzw": [0, 0, 0, 1]}
     observed.write_text(json.dumps({**bad, "objects": [sunk]}))
     assert main(argv) == 2

@@ -20,9 +20,10 @@ from stackplan.cli.plan import parse_param
 from stackplan.errors import ParameterError, PlanFileError
 from stackplan.observation import INTERSECTION_TOLERANCE_MM, check_observation, load_observation
 from stackplan.physics.world import SimParams
-from stackplan.planfile import load_plan, save_plan
+from stackplan.planfile import load_plan, resolve_plan_objects, save_plan
 from stackplan.planning.api import run_planner
 from stackplan.planning.progress import TqdmProgress
+from stackplan.planning.registry import make_planner
 from stackplan.verify import simulation_from_plan
 
 log = logging.getLogger(__name__)
@@ -84,10 +85,6 @@ def _ids(text: str) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     out: Path = args.out
-    if out.exists() and not args.overwrite:
-        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
-    if out.exists() and out.is_dir():
-        raise ParameterError(f"{out}: is a folder; --out must name a file")
     if args.tolerance_mm < 0:
         raise ParameterError(f"--tolerance-mm must be >= 0, got {args.tolerance_mm}")
     object_set = load_object_set(args.objects_dir)
@@ -104,12 +101,7 @@ def run(args: argparse.Namespace) -> int:
             raise PlanFileError(
                 f"{args.observed}: {', '.join(outside)} not among the objects of {args.plan}"
             )
-        for object_id in considered:
-            expected = plan.object_hashes.get(object_id)
-            if expected and expected != object_set.get(object_id).sha256:
-                raise PlanFileError(
-                    f"{args.plan}: object {object_id!r} changed since the plan was made"
-                )
+        resolve_plan_objects(plan, object_set, source=str(args.plan), ids=considered)
         ids = considered
         if plan.planner == "contact":
             parameters = dict(plan.parameters)
@@ -132,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
         parameters[key] = value
     if args.seed is not None:
         seed = args.seed
+    make_planner("contact", parameters, simulation=simulation)  # its parameters, checked
     check_observation(
         observed,
         object_set.subset(observed_ids),
@@ -139,6 +132,11 @@ def run(args: argparse.Namespace) -> int:
         tolerance_mm=args.tolerance_mm,
         source=str(args.observed),
     )
+    # the inputs and parameters are checked; now the output
+    if out.exists() and not args.overwrite:
+        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
+    if out.exists() and out.is_dir():
+        raise ParameterError(f"{out}: is a folder; --out must name a file")
     with TqdmProgress(disable=True if args.no_progress else None) as progress:
         new = run_planner(
             object_set,
