@@ -124,9 +124,10 @@ def union_surface_points(parts: list[trimesh.Trimesh], *, spacing_m: float) -> n
     kept = []
     for index, part in enumerate(parts):
         points = surface_points(part, spacing_m=spacing_m)
+        own = planes[index][2]
         outside = np.ones(len(points), dtype=bool)
         for other, (normals, offsets, bounds) in enumerate(planes):
-            if other == index:
+            if other == index or not _boxes_overlap(own, bounds):
                 continue
             near = np.flatnonzero(
                 outside
@@ -139,6 +140,12 @@ def union_surface_points(parts: list[trimesh.Trimesh], *, spacing_m: float) -> n
             outside[near[inside]] = False
         kept.append(points[outside])
     return np.vstack(kept)
+
+
+def _boxes_overlap(a: np.ndarray, b: np.ndarray, pad_m: float = 1e-4) -> bool:
+    """Do the axis-aligned boxes ``a`` and ``b`` ((2, 3): lower and upper corners) overlap,
+    each grown by ``pad_m``? Parts whose boxes are apart hide none of each other's points."""
+    return bool(np.all(a[0] <= b[1] + 2 * pad_m) and np.all(b[0] <= a[1] + 2 * pad_m))
 
 
 def rasterize(

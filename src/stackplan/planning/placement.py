@@ -28,9 +28,9 @@ from stackplan.assets.objectdef import ObjectDef, load_object
 from stackplan.geometry import heightmap
 from stackplan.geometry.heightmap import HeightMap
 from stackplan.physics.pose import Pose
-from stackplan.planning.polygons import convex_hull_2d, polygon_area
+from stackplan.planning.polygons import convex_hull_2d, polygon_area, signed_margin
 from stackplan.planning.resting import RestingParams, resting_poses
-from stackplan.planning.statics import friction_feasible, rest, support_margin
+from stackplan.planning.statics import friction_feasible, rest
 
 #: Cell size of every height map, metres.
 CELL_M = 0.003
@@ -359,7 +359,7 @@ def _screened(
     mass = shape.obj.mass_kg
     for interface in tower.interfaces:
         com_above = (interface.moment_above[:2] + mass * com_xy) / (interface.mass_above_kg + mass)
-        margins.append(support_margin(com_above, interface.contacts_xy))
+        margins.append(signed_margin(com_above, interface.polygon))
     margin = float(min(margins))
     if margin < MIN_MARGIN_M:
         return None
@@ -369,9 +369,9 @@ def _screened(
     top, top_xy = flat_top(pose.transform_points(shape.coarse))
     # the stones still to come rest on that top: in the end what every interface carries has
     # its centre of mass over it, so its margin there is what the tower can still take
-    polygons = [convex_hull_2d(contact_xy), *(i.polygon for i in tower.interfaces[1:])]
-    future = min(support_margin(top_xy, polygon) for polygon in polygons)
-    area = polygon_area(convex_hull_2d(contact_xy))
+    polygons = [settled.polygon, *(i.polygon for i in tower.interfaces[1:])]
+    future = min(signed_margin(top_xy, polygon) for polygon in polygons)
+    area = polygon_area(settled.polygon)
     return Candidate(
         obj=shape.obj,
         pose=pose,

@@ -46,6 +46,8 @@ class Rest:
         Indices of the three cells that carry the object (a facet of the envelope).
     forces : (3,) float
         Their normal forces as shares of the weight (the programme's duals).
+    polygon : (k, 2) float
+        The counter-clockwise convex hull of the contacts, x, y relative to the centre of mass.
     margin_m : float
         :func:`support_margin` of the centre of mass over the contacts.
     """
@@ -55,6 +57,7 @@ class Rest:
     contacts: np.ndarray
     carriers: np.ndarray
     forces: np.ndarray
+    polygon: np.ndarray
     margin_m: float
 
 
@@ -140,13 +143,15 @@ def rest(
         return None
     slack = dz + lifted[:, :2] @ slope - lifted[:, 2]
     touching = slack <= contact_tol_m
+    polygon = convex_hull_2d(xy[touching])
     return Rest(
         drop_m=dz,
         rotation=Rotation.from_rotvec([wx, wy, 0.0]),
         contacts=index[touching],
         carriers=index[carriers],
         forces=np.clip(bary, 0.0, None),
-        margin_m=support_margin(np.zeros(2), xy[touching]),
+        polygon=polygon,
+        margin_m=float(signed_margin(np.zeros(2), polygon)),
     )
 
 
