@@ -48,6 +48,10 @@ def test_rest_tilts_onto_the_lower_side_and_its_forces_balance():
     xy = cells[settled.carriers]
     assert forces.sum() == pytest.approx(1.0)
     assert np.allclose(forces @ xy, 0.0, atol=1e-9)  # no moment about the centre of mass
+    # its support polygon is the hull of its contacts, the margin measured in it
+    hull = cells[settled.contacts]
+    assert np.all(np.abs(settled.polygon).max(axis=0) <= np.abs(hull).max(axis=0) + 1e-12)
+    assert support_margin(np.zeros(2), hull) == pytest.approx(settled.margin_m)
 
 
 def _wedge(slope_deg: float):
