@@ -105,3 +105,12 @@ def test_the_union_of_two_parts_keeps_their_outer_surface_only():
     top = heightmap.rasterize(points, cell_m=CELL, upward=True)
     assert top.shape[0] >= 2 * top.shape[1] - 1
     assert np.nanmin(top.z[1:-1, 1:-1]) == pytest.approx(0.05)
+
+
+def test_parts_apart_keep_every_surface_point():
+    near = trimesh.creation.box([0.1, 0.1, 0.1])
+    far = trimesh.creation.box([0.1, 0.1, 0.1])
+    far.apply_translation([0.3, 0, 0])  # nothing of it near the first box
+    every = [heightmap.surface_points(part, spacing_m=CELL) for part in (near, far)]
+    points = heightmap.union_surface_points([near, far], spacing_m=CELL)
+    assert len(points) == sum(len(p) for p in every)

@@ -281,19 +281,18 @@ class ContactPlanner:
         placements, objects = list(node.placements), list(node.objects)
         allowed = p.confirm_trials // 10
         while len(placements) > node.observed:
-            ok = self._stands(placements, objects)
-            if ok and p.confirm_trials:
-                falls = 0
-                for child in rng.spawn(p.confirm_trials):
-                    errors = _observed_exactly(
-                        placement_errors(len(placements), self.noise, child), node
-                    )
-                    if not self._stands(placements, objects, errors):
-                        falls += 1
-                        if falls > allowed:
-                            ok = False
-                            break
-            if ok:
+            # the noisy builds first: they move on once at rest, and a tower that falls in
+            # them is dropped from without the nominal build's full times
+            falls = 0
+            for child in rng.spawn(p.confirm_trials):
+                errors = _observed_exactly(
+                    placement_errors(len(placements), self.noise, child), node
+                )
+                if not self._stands(placements, objects, errors):
+                    falls += 1
+                    if falls > allowed:
+                        break
+            if falls <= allowed and self._stands(placements, objects):
                 break
             dropped.append(len(placements))
             placements.pop()

@@ -29,6 +29,9 @@ from scipy.spatial.transform import Rotation
 
 from stackplan.planning.polygons import convex_hull_2d, signed_margin
 
+#: :func:`rest` first settles on the cells within this of the terrain at first touch.
+NEAR_M = 0.004
+
 
 @dataclass(frozen=True)
 class Rest:
@@ -111,9 +114,53 @@ def rest(
         return None
     index = np.flatnonzero(keep)
     lifted = np.column_stack([xy, -g])
+    # the cells nearest the terrain carry it nearly always: the envelope of those alone is
+    # the rest when every other cell lies below its plane (a hull of far fewer points)
+    near = g < NEAR_M
+    found = _envelope(lifted[near]) if near.sum() < len(g) else None
+    if found is not None:
+        n, lowest, carriers, bary = found
+        slope = -n[:2] / n[2]
+        if np.all(lowest + lifted[:, :2] @ slope - lifted[:, 2] >= -1e-12):
+            carriers = np.flatnonzero(near)[carriers]
+        else:
+            found = None
+    if found is None:
+        found = _envelope(lifted)
+        if found is None:
+            return None
+        n, lowest, carriers, bary = found
+    dz = lowest
+    slope = -n[:2] / n[2]
+    wy, wx = -slope[0], slope[1]
+    if max(abs(wx), abs(wy)) >= max_tilt_rad or dz <= -band_m:
+        return None
+    slack = dz + lifted[:, :2] @ slope - lifted[:, 2]
+    touching = slack <= contact_tol_m
+    polygon = convex_hull_2d(xy[touching])
+    return Rest(
+        drop_m=dz,
+        rotation=Rotation.from_rotvec([wx, wy, 0.0]),
+        contacts=index[touching],
+        carriers=index[carriers],
+        forces=np.clip(bary, 0.0, None),
+        polygon=polygon,
+        margin_m=float(signed_margin(np.zeros(2), polygon)),
+    )
+
+
+def _envelope(
+    lifted: np.ndarray,
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray] | None:
+    """The facet of the upper convex envelope of ``lifted`` (n, 3) points over the origin: its
+    plane's normal, its height at the origin, its three corners (indices) and the origin's
+    barycentric coordinates in it; None when there is none (the points on one line or one
+    plane, or the origin not over their hull)."""
+    if len(lifted) < 3:
+        return None
     # a point far below closes the hull, so a flat underside (every cell at one height) is a
     # solid and its top one facet; it is never on the upper envelope
-    apex = np.array([[*xy.mean(axis=0), -g.max() - 1.0]])
+    apex = np.array([[*lifted[:, :2].mean(axis=0), lifted[:, 2].min() - 1.0]])
     try:
         hull = ConvexHull(np.vstack([lifted, apex]))
     except QhullError:  # every cell on one line or one plane: no support around the mass
@@ -132,27 +179,8 @@ def rest(
             continue
         bary = _barycentric(lifted[carriers, :2], np.zeros(2))
         if bary is not None and np.all(bary >= -1e-9):
-            break
-    else:
-        return None  # the centre of mass is not over the underside's hull
-    n = normals[facet]
-    dz = lowest
-    slope = -n[:2] / n[2]
-    wy, wx = -slope[0], slope[1]
-    if max(abs(wx), abs(wy)) >= max_tilt_rad or dz <= -band_m:
-        return None
-    slack = dz + lifted[:, :2] @ slope - lifted[:, 2]
-    touching = slack <= contact_tol_m
-    polygon = convex_hull_2d(xy[touching])
-    return Rest(
-        drop_m=dz,
-        rotation=Rotation.from_rotvec([wx, wy, 0.0]),
-        contacts=index[touching],
-        carriers=index[carriers],
-        forces=np.clip(bary, 0.0, None),
-        polygon=polygon,
-        margin_m=float(signed_margin(np.zeros(2), polygon)),
-    )
+            return normals[facet], lowest, carriers, bary
+    return None  # the centre of mass is not over the points' hull
 
 
 def _barycentric(triangle: np.ndarray, point: np.ndarray) -> np.ndarray | None:
