@@ -10,6 +10,7 @@ import sys
 import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any, Literal, get_args, get_origin
 
 from stackplan.errors import ParameterError
@@ -28,6 +29,14 @@ def add_command(
 ) -> argparse.ArgumentParser:
     """A subcommand's parser, with the shared help layout."""
     return subparsers.add_parser(name, formatter_class=HelpFormatter, **kwargs)
+
+
+def check_output_file(out: Path, *, overwrite: bool) -> None:
+    """Refuse ``--out`` when it names a folder, or an existing file without ``--overwrite``."""
+    if out.exists() and out.is_dir():
+        raise ParameterError(f"{out}: is a folder; --out must name a file")
+    if out.exists() and not overwrite:
+        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
 
 
 def parse_key_value(text: str, *, flag: str) -> tuple[str, Any]:

@@ -10,8 +10,13 @@ from typing import Any
 import numpy as np
 
 from stackplan.assets import load_object_set
-from stackplan.cli.common import add_command, field_names, parse_key_value, split_key_values
-from stackplan.errors import ParameterError
+from stackplan.cli.common import (
+    add_command,
+    check_output_file,
+    field_names,
+    parse_key_value,
+    split_key_values,
+)
 from stackplan.physics.world import SimParams
 from stackplan.planfile import Plan, Status, save_plan
 from stackplan.planning.api import run_planner, select_objects
@@ -178,10 +183,7 @@ def run(args: argparse.Namespace) -> int:
     # the selection checked now (run_planner draws the real subset from the seed)
     select_objects(object_set, object_ids=ids, n_objects=args.objects, rng=np.random.default_rng(0))
     out: Path = args.out
-    if out.exists() and out.is_dir():
-        raise ParameterError(f"{out}: is a folder; --out must name a file")
-    if out.exists() and not args.overwrite:
-        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
+    check_output_file(out, overwrite=args.overwrite)
     with TqdmProgress(disable=True if args.no_progress else None) as progress:
         plan = run_planner(
             object_set,

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from stackplan.assets import load_object_set
+from stackplan.cli.common import check_output_file
 from stackplan.cli.plan import parse_param
 from stackplan.errors import ParameterError, PlanFileError
 from stackplan.observation import INTERSECTION_TOLERANCE_MM, check_observation, load_observation
@@ -133,10 +134,7 @@ def run(args: argparse.Namespace) -> int:
         source=str(args.observed),
     )
     # the inputs and parameters are checked; now the output
-    if out.exists() and not args.overwrite:
-        raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
-    if out.exists() and out.is_dir():
-        raise ParameterError(f"{out}: is a folder; --out must name a file")
+    check_output_file(out, overwrite=args.overwrite)
     with TqdmProgress(disable=True if args.no_progress else None) as progress:
         new = run_planner(
             object_set,
