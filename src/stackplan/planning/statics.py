@@ -117,25 +117,15 @@ def rest(
     # the cells nearest the terrain carry it nearly always: the envelope of those alone is
     # the rest when every other cell lies below its plane (a hull of far fewer points)
     near = g < NEAR_M
-    found = _envelope(lifted[near]) if near.sum() < len(g) else None
-    if found is not None:
-        n, lowest, carriers, bary = found
-        slope = -n[:2] / n[2]
-        if np.all(lowest + lifted[:, :2] @ slope - lifted[:, 2] >= -1e-12):
-            carriers = np.flatnonzero(near)[carriers]
-        else:
-            found = None
+    found = _envelope(lifted, within=near) if near.sum() < len(g) else None
     if found is None:
         found = _envelope(lifted)
-        if found is None:
-            return None
-        n, lowest, carriers, bary = found
-    dz = lowest
-    slope = -n[:2] / n[2]
+    if found is None:
+        return None
+    slope, dz, carriers, bary, slack = found
     wy, wx = -slope[0], slope[1]
     if max(abs(wx), abs(wy)) >= max_tilt_rad or dz <= -band_m:
         return None
-    slack = dz + lifted[:, :2] @ slope - lifted[:, 2]
     touching = slack <= contact_tol_m
     polygon = convex_hull_2d(xy[touching])
     return Rest(
@@ -150,19 +140,23 @@ def rest(
 
 
 def _envelope(
-    lifted: np.ndarray,
-) -> tuple[np.ndarray, float, np.ndarray, np.ndarray] | None:
-    """The facet of the upper convex envelope of ``lifted`` (n, 3) points over the origin: its
-    plane's normal, its height at the origin, its three corners (indices) and the origin's
-    barycentric coordinates in it; None when there is none (the points on one line or one
-    plane, or the origin not over their hull)."""
-    if len(lifted) < 3:
+    lifted: np.ndarray, *, within: np.ndarray | None = None
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The facet over the origin of the upper convex envelope of ``lifted`` (n, 3) points, or
+    of those ``within`` (a mask) when its plane also lies above every other point.
+
+    Returns its plane's slope (2,) and height at the origin, its three corners (indices into
+    ``lifted``), the origin's barycentric coordinates in it and every point's clearance below
+    the plane (n,); None when there is none (the points on one line or one plane, the origin
+    not over their hull, or a point ``within`` leaves out above the plane)."""
+    points = lifted if within is None else lifted[within]
+    if len(points) < 3:
         return None
     # a point far below closes the hull, so a flat underside (every cell at one height) is a
     # solid and its top one facet; it is never on the upper envelope
-    apex = np.array([[*lifted[:, :2].mean(axis=0), lifted[:, 2].min() - 1.0]])
+    apex = np.array([[*points[:, :2].mean(axis=0), points[:, 2].min() - 1.0]])
     try:
-        hull = ConvexHull(np.vstack([lifted, apex]))
+        hull = ConvexHull(np.vstack([points, apex]))
     except QhullError:  # every cell on one line or one plane: no support around the mass
         return None
     normals, offsets = hull.equations[:, :3], hull.equations[:, 3]
@@ -175,12 +169,20 @@ def _envelope(
     # coplanar cells split one flat facet into triangles: take the one over the origin
     for facet in np.flatnonzero(upper)[values <= lowest + 1e-9]:
         carriers = hull.simplices[facet]
-        if np.any(carriers == len(lifted)):
+        if np.any(carriers == len(points)):
             continue
-        bary = _barycentric(lifted[carriers, :2], np.zeros(2))
+        bary = _barycentric(points[carriers, :2], np.zeros(2))
         if bary is not None and np.all(bary >= -1e-9):
-            return normals[facet], lowest, carriers, bary
-    return None  # the centre of mass is not over the points' hull
+            break
+    else:
+        return None  # the centre of mass is not over the points' hull
+    slope = -normals[facet, :2] / normals[facet, 2]
+    slack = lowest + lifted[:, :2] @ slope - lifted[:, 2]
+    if within is not None:
+        if slack.min() < -1e-12:
+            return None
+        carriers = np.flatnonzero(within)[carriers]
+    return slope, lowest, carriers, bary, slack
 
 
 def _barycentric(triangle: np.ndarray, point: np.ndarray) -> np.ndarray | None:
