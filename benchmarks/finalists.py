@@ -19,6 +19,7 @@ import argparse
 
 import numpy as np
 
+from stackplan.errors import StackplanError
 from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
 from stackplan.planfile import (
     Placement,
@@ -39,8 +40,23 @@ def main() -> None:
     parser.add_argument("--noise-mm", type=float, default=2.0)
     parser.add_argument("--noise-deg", type=float, default=2.0)
     args = parser.parse_args()
+    try:
+        measure(args)
+    except StackplanError as exc:
+        parser.exit(2, f"finalists: error: {exc}\n")
 
+
+def measure(args: argparse.Namespace) -> None:
+    """Print the table for the parsed ``args``; StackplanError on bad input."""
+    if args.finalists < 1 or args.trials < 1:
+        raise StackplanError("--finalists and --trials must be >= 1")
     plan = load_plan(args.plan)
+    if plan.planner != "contact":
+        raise StackplanError(f"{args.plan}: a {plan.planner!r} plan; this needs a contact plan")
+    if not 0 <= args.base <= plan.count:
+        raise StackplanError(
+            f"--base must be between 0 and {plan.count} (the plan's stones), got {args.base}"
+        )
     params = ContactParams(**plan.parameters)
     considered = plan.extra.get("objects_considered") or [p.object_id for p in plan.placements]
     object_set = load_plan_object_set(plan, source=args.plan)
