@@ -59,11 +59,26 @@ def test_summary_statistics_per_cell_and_planner(results_file):
     assert (first.count_min, first.count_max) == (1, 4)
     assert first.stands_fraction == 0.75
     assert first.planning_mean_s == pytest.approx(4.5)
-    assert first.standing_rate_mean is None
+    assert first.standing_rate_mean is None and first.robust_fraction is None
     table = format_table(summaries)
     assert table.startswith("All runs: n_objects = 10")
     assert "| greedy | 1 | 4 | 2.25 | 2 | 1 | 4 |" in table
     assert "| better | 3 | 1 | 9.00 | 9 | 9 | 9 |" in table
+
+
+def test_a_plan_is_robust_when_it_stands_nominally_and_in_nine_of_ten_noisy_builds(make_record):
+    # (stands nominally, noisy standing rate): robust, robust, falls nominally, 8 of 10
+    runs = [(True, 1.0), (True, 0.9), (False, 1.0), (True, 0.8)]
+    records = [
+        make_record(repeat=k, stands=stands, standing_rate=rate)
+        for k, (stands, rate) in enumerate(runs)
+    ]
+    (summary,) = summarise(records)
+    assert summary.robust_fraction == 0.5
+    assert summary.standing_rate_mean == pytest.approx(0.925)
+    table = format_table([summary])
+    assert "| stands | standing rate (noise) | robust |" in table
+    assert "| 75 % | 92 % | 50 % |" in table
 
 
 def test_the_report_writes_every_plot_in_both_formats(results_file, tmp_path):

@@ -2,7 +2,8 @@
 
 - :func:`summarise` groups run records by planner and cell: mean, median, min and max tower
   count, mean height, the share of towers that stand in verification, the mean standing rate
-  under placement noise (when verification had noise), and the mean planning time.
+  under placement noise and the share of robust plans (standing nominally and in 9 of 10
+  noisy builds; both when verification had noise), and the mean planning time.
 - :func:`format_table` prints that as a Markdown table.
 - :func:`write_report` writes the plots, each as PNG and SVG:
 
@@ -47,6 +48,11 @@ FORMATS = ("png", "svg")
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
+#: A plan is robust when its tower stands nominally and in at least this share of its noisy
+#: builds (9 of 10).
+ROBUST_RATE = 0.9
+
+
 @dataclass(frozen=True)
 class CellSummary:
     """Statistics of the runs of one planner in one cell.
@@ -63,6 +69,9 @@ class CellSummary:
         Share of the runs whose tower stands in verification (no noise).
     standing_rate_mean : float or None
         Mean standing rate under placement noise; None if verification had no noise.
+    robust_fraction : float or None
+        Share of the runs whose tower stands nominally and in at least :data:`ROBUST_RATE` of
+        its noisy builds (9 of 10); None if verification had no noise.
     planning_mean_s, planning_max_s : float
     """
 
@@ -77,6 +86,7 @@ class CellSummary:
     height_max_m: float
     stands_fraction: float
     standing_rate_mean: float | None
+    robust_fraction: float | None
     planning_mean_s: float
     planning_max_s: float
 
@@ -155,6 +165,11 @@ def summarise(records: Sequence[RunRecord]) -> list[CellSummary]:
             heights = np.array([r.height_m for r in runs], dtype=float)
             times = np.array([r.planning_seconds for r in runs], dtype=float)
             rates = [r.standing_rate for r in runs if r.standing_rate is not None]
+            robust = [
+                r.stands and r.standing_rate >= ROBUST_RATE - 1e-9
+                for r in runs
+                if r.standing_rate is not None
+            ]
             summaries.append(
                 CellSummary(
                     planner=planner,
@@ -168,6 +183,7 @@ def summarise(records: Sequence[RunRecord]) -> list[CellSummary]:
                     height_max_m=float(heights.max()),
                     stands_fraction=float(np.mean([r.stands for r in runs])),
                     standing_rate_mean=float(np.mean(rates)) if rates else None,
+                    robust_fraction=float(np.mean(robust)) if robust else None,
                     planning_mean_s=float(times.mean()),
                     planning_max_s=float(times.max()),
                 )
@@ -200,15 +216,19 @@ def format_table(
     constant = {**constant, **(parameters or {})}
     noisy = any(s.standing_rate_mean is not None for s in summaries)
     header = ["planner", *axes, "runs", "count mean", "median", "min", "max", "height mean (m)"]
-    header += ["stands", *(["standing rate (noise)"] if noisy else []), "planning mean (s)"]
+    header += [
+        "stands",
+        *(["standing rate (noise)", "robust"] if noisy else []),
+        "planning mean (s)",
+    ]
     rows = []
     for s in summaries:
         row = [s.planner, *(str(s.cell.get(a)) for a in axes), str(s.runs)]
         row += [f"{s.count_mean:.2f}", f"{s.count_median:g}", str(s.count_min), str(s.count_max)]
         row += [f"{s.height_mean_m:.3f}", f"{100 * s.stands_fraction:.0f} %"]
         if noisy:
-            rate = s.standing_rate_mean
-            row.append("-" if rate is None else f"{100 * rate:.0f} %")
+            for share in (s.standing_rate_mean, s.robust_fraction):
+                row.append("-" if share is None else f"{100 * share:.0f} %")
         row.append(f"{s.planning_mean_s:.1f}")
         rows.append(row)
     lines = []
