@@ -42,9 +42,11 @@ class SimParams:
         Contact parameters of the ground plane (the engine multiplies the friction with the
         object's, so 0.8 on 0.8 grips like 0.64, as rock on rock).
     collision_margin_m : float
-        Bullet's collision margin of every object's convex shapes. Bullet inflates each convex
-        shape by its margin (pybullet's default is 1 mm), so two resting meshes float
-        2 mm apart; 0 makes the collision surface the meshes themselves.
+        Bullet's collision margin of each object's own collision shape. Bullet inflates a
+        convex shape by its margin (pybullet's default is 1 mm), so two resting meshes float
+        2 mm apart; 0 makes the collision surface the mesh itself. It reaches an object of one
+        convex shape only: the parts of a compound (an object of several convex parts, as
+        every scanned stone is) keep the loader's 1 mm.
     polyhedral_contacts : bool
         Load convex shapes with their polyhedral features (pybullet's
         ``URDF_INITIALIZE_SAT_FEATURES``): face-on-face contacts are clipped polygons (a box on
@@ -61,7 +63,11 @@ class SimParams:
     )
     ground_restitution: float = field(default=0.1, metadata={"help": "restitution of the ground"})
     collision_margin_m: float = field(
-        default=0.0, metadata={"help": "Bullet's margin around every convex shape, m (0: none)"}
+        default=0.0,
+        metadata={
+            "help": "Bullet's margin around an object's collision shape, m (0: none; the parts "
+            "of a multi-part object keep 1 mm)"
+        },
     )
     polyhedral_contacts: bool = field(
         default=False,
