@@ -16,18 +16,19 @@ place them; how far down they are is what a better rank would gain.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 
 from stackplan.errors import StackplanError
-from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
+from stackplan.physics.build import placement_errors
 from stackplan.planfile import (
     Placement,
     load_plan,
     load_plan_object_set,
     resolve_plan_objects,
 )
-from stackplan.planning.contact import REST_SPEED_MM_S, ContactParams, ContactPlanner, _Node
+from stackplan.planning.contact import ContactParams, ContactPlanner, _Node
 from stackplan.planning.placement import candidates, holds_by_friction, shape_of
 
 
@@ -63,7 +64,10 @@ def measure(args: argparse.Namespace) -> None:
     resolved = resolve_plan_objects(plan, object_set, source=args.plan, ids=considered)
     objects = {o.id: o for o in resolved}
     base = list(plan.placements[: args.base])
-    planner = ContactPlanner(params)
+    # the planner's noisy builds, with the placement errors asked for
+    planner = ContactPlanner(
+        dataclasses.replace(params, noise_mm=args.noise_mm, noise_deg=args.noise_deg)
+    )
     rng = np.random.default_rng(plan.seed)
     shapes = {
         i: shape_of(o, resting=params.resting, random=params.random, yaws=params.yaws, rng=rng)
@@ -77,7 +81,6 @@ def measure(args: argparse.Namespace) -> None:
     found, _ = candidates(
         remaining, tower, per_orientation=params.per_orientation, top_weight=params.top_weight
     )
-    noise = BuildParams(noise_mm=args.noise_mm, noise_deg=args.noise_deg)
     print(
         "| rank | object | standing rate | score (mm) | margin (mm) | own margin (mm) "
         "| future margin (mm) | top radius (mm) | support (cm^2) | tilt (deg) |"
@@ -91,20 +94,15 @@ def measure(args: argparse.Namespace) -> None:
         rate = "falls nominally"
         if rested is not None:
             steps = [*base, Placement(candidate.obj.id, rested, 0.0, 0.0, 0.0, {})]
-            stood = 0
-            for trial in range(args.trials):
-                errors = placement_errors(len(steps), noise, np.random.default_rng(trial))
-                with TowerBuild(
-                    noise, planner.simulation, nominal=False, rest_speed_mm_s=REST_SPEED_MM_S
-                ) as build:
-                    stood += (
-                        all(
-                            build.place(step, objects[step.object_id], error)
-                            for step, error in zip(steps, errors, strict=True)
-                        )
-                        and build.hold()
-                        and build.stands()
-                    )
+            built = [objects[step.object_id] for step in steps]
+            stood = sum(
+                planner._stands(
+                    steps,
+                    built,
+                    placement_errors(len(steps), planner.noise, np.random.default_rng(trial)),
+                )
+                for trial in range(args.trials)
+            )
             rates.append(stood / args.trials)
             rate = f"{stood}/{args.trials}"
         e = candidate.extra

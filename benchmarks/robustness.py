@@ -27,11 +27,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from stackplan.errors import StackplanError
+from stackplan.experiments.report import ROBUST_RATE
 from stackplan.physics.build import BuildParams
 from stackplan.planfile import load_plan, load_plan_objects
 from stackplan.verify import verify_plan
-
-ROBUST = 0.9
 
 
 def plan_files(paths: list[Path]) -> list[Path]:
@@ -67,7 +66,7 @@ def judge(
             if count < plan.count:
                 bottom = dataclasses.replace(plan, placements=plan.placements[:count])
                 part = verify_plan(bottom, objects[:count], params, rng=seed, source=str(path))
-            if part.stands and sum(t.stands for t in part.trials) / params.trials >= ROBUST:
+            if part.stands and sum(t.stands for t in part.trials) / params.trials >= ROBUST_RATE:
                 robust = count
                 break
     return report.count, report.stands, standing, robust
@@ -110,11 +109,11 @@ def main() -> int:
             robust_counts.append(robust_count)
             row += f" {robust_count} |"
         print(row)
-    robust = sum(rate >= ROBUST for rate in rates)
+    robust = sum(rate >= ROBUST_RATE for rate in rates)
     print(
         f"\n{len(rates)} plans, {args.noise_mm:g} mm / {args.noise_deg:g} deg, seed {args.seed}: "
         f"mean standing rate {sum(rates) / len(rates):.3f}; "
-        f"{robust} of {len(rates)} stand in >= {ROBUST:.0%} of the builds"
+        f"{robust} of {len(rates)} stand in >= {ROBUST_RATE:.0%} of the builds"
     )
     if robust_counts:
         print(

@@ -33,7 +33,7 @@ def add_command(
 
 def check_output_file(out: Path, *, overwrite: bool) -> None:
     """Refuse ``--out`` when it names a folder, or an existing file without ``--overwrite``."""
-    if out.exists() and out.is_dir():
+    if out.is_dir():
         raise ParameterError(f"{out}: is a folder; --out must name a file")
     if out.exists() and not overwrite:
         raise ParameterError(f"{out}: exists; pass --overwrite to replace it")
