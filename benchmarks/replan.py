@@ -75,7 +75,7 @@ def replan(job: tuple[str, RunRecord, dict[str, Any], int, str | None]) -> dict[
         "stands": report.stands,
         "standing_rate": report.standing_rate,
         "planning_seconds": seconds,
-        "confirmation": plan.extra.get("confirmation"),
+        "search": plan.extra.get("search"),
         "same_steps": None if recorded_plan is None else same_steps(plan, load_plan(recorded_plan)),
         "recorded": {"count": record.count, "standing_rate": record.standing_rate},
     }
@@ -132,12 +132,12 @@ def main() -> int:
         runs = list(pool.map(replan, jobs))
     print(f"{args.planner} {changes or '(as recorded)'}, {time.perf_counter() - began:.0f} s")
     print(
-        "| repeat | recorded count | recorded rate | count | rate | searched | same steps "
+        "| repeat | recorded count | recorded rate | count | rate | climbed to | same steps "
         "as recorded | planning s |"
     )
     print("|---|---|---|---|---|---|---|---|")
     for run in runs:
-        searched = (run["confirmation"] or {}).get("searched", "")
+        searched = (run["search"] or {}).get("deepest", "")
         print(
             f"| {run['repeat']} | {run['recorded']['count']} | {run['recorded']['standing_rate']} "
             f"| {run['count']} | {run['standing_rate']} | {searched} "

@@ -31,9 +31,7 @@ def test_the_reference_lists_every_field_with_its_default():
             if not dataclasses.is_dataclass(hints[field.name]):
                 assert f"| `{field.name}` |" in text, f"{cls.__name__}.{field.name} is missing"
     # a default and its help text, as the class gives them
-    assert (
-        "| `finalists` | int | `15` | candidates checked in physics per tower and layer |" in text
-    )
+    assert "| `finalists` | int | `15` | candidates checked in physics per tower |" in text
     assert '| `definition` | "full" \\| "convex" | `"full"` |' in text
 
 

@@ -57,7 +57,11 @@ def test_demo_writes_every_output_and_prints_the_summary(capsys, tmp_path, quick
     printed = capsys.readouterr().out
     assert "objects in the tower : 2" in printed
     assert "search               : stopped: every object was placed" in printed
-    assert data["tower"]["search"] == ["stopped: every object was placed"]
+    assert data["tower"]["search"] == [
+        "stopped: every object was placed",
+        "searched 2 towers, up to 2 objects high; the tallest that stood in its confirmation "
+        "(a nominal build) has 2",
+    ]
     assert "stackplan demo: 2 demo stones, planner contact" in printed
     assert "stands               : yes" in printed
     # verified as the benchmark verifies: nominally and under a robot's placement errors

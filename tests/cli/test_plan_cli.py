@@ -152,9 +152,7 @@ def _with(plan, **changes):
     return dataclasses.replace(plan, **changes)
 
 
-def test_the_result_says_why_the_search_stopped_and_what_the_confirmation_dropped(
-    box_stack_plan,
-):
+def test_the_result_says_why_the_search_stopped_and_how_far_it_climbed(box_stack_plan):
     one = box_stack_plan([0.0])  # 1 of the 5 boxes
     assert outcome_lines(_with(one, status=Status.NO_VALID_CANDIDATE)) == [
         "stopped: no remaining object had a placement that stands"
@@ -162,30 +160,24 @@ def test_the_result_says_why_the_search_stopped_and_what_the_confirmation_droppe
     assert outcome_lines(_with(one, status=Status.LIMIT_REACHED, parameters={"max_layers": 1})) == [
         "stopped: the layer limit was reached (max_layers=1)"
     ]
-    confirmed = _with(
+    searched = _with(
         one,
-        status=Status.NO_VALID_CANDIDATE,
-        parameters={"confirm_trials": 10, "noise_mm": 2.0, "noise_deg": 2.0},
-        extra={"confirmation": {"found": 2, "dropped_at": [2]}},
+        status=Status.LIMIT_REACHED,
+        parameters={"expansions": 12, "confirm_trials": 10, "noise_mm": 2.0, "noise_deg": 2.0},
+        extra={"search": {"expansions": 12, "deepest": 3}},
     )
-    assert outcome_lines(confirmed) == [
-        "stopped with 2 objects placed: no remaining object had a placement that stands",
-        "the final confirmation dropped the top object: the tower of 2 did not pass it (a "
-        "nominal build and 10 builds with 2 mm, 2 deg placement errors)",
+    assert outcome_lines(searched) == [
+        "stopped: the search's budget was spent (expansions=12)",
+        "searched 12 towers, up to 3 objects high; the tallest that stood in its confirmation "
+        "(a nominal build and 9 in 10 of 10 builds with 2 mm, 2 deg placement errors) has 1",
     ]
-    every = _with(
-        box_stack_plan([0.0] * 3),
-        status=Status.NO_VALID_CANDIDATE,
-        parameters={"confirm_trials": 0},
-        extra={"confirmation": {"found": 5, "dropped_at": [5, 4]}},
+    nominal = _with(
+        one, parameters={"confirm_trials": 0}, extra={"search": {"expansions": 1, "deepest": 1}}
     )
-    assert outcome_lines(every) == [
-        "stopped with 5 objects placed: every object was placed",
-        "the final confirmation dropped the top 2 objects: the towers of 5 and 4 did not pass it "
-        "(a nominal build)",
-    ]
-    kept = _with(one, extra={"confirmation": {"found": 1, "dropped_at": []}})
-    assert outcome_lines(kept) == ["stopped: every object was placed"]
+    assert outcome_lines(nominal)[1] == (
+        "searched 1 tower, up to 1 object high; the tallest that stood in its confirmation "
+        "(a nominal build) has 1"
+    )
 
 
 def test_the_result_line_of_a_plan(box_set, tmp_path, capsys, quick_contact):
@@ -193,7 +185,11 @@ def test_the_result_line_of_a_plan(box_set, tmp_path, capsys, quick_contact):
     assert _plan(box_set, tmp_path / "p.json", "--ids", "box1", *params) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith(f"wrote {tmp_path / 'p.json'}: 1 of 1 object stacked, height ")
-    assert lines[1:] == ["  stopped: every object was placed"]
+    assert lines[1:] == [
+        "  stopped: every object was placed",
+        "  searched 1 tower, up to 1 object high; the tallest that stood in its confirmation "
+        "(a nominal build) has 1",
+    ]
 
 
 @pytest.mark.parametrize("command", ["plan", "preprocess"])

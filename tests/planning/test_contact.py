@@ -1,4 +1,5 @@
-"""The contact planner: geometric candidates on the tower's top, statics, physics, a beam."""
+"""The contact planner: geometric candidates on the tower's top, statics, physics, a
+depth-first search over the order."""
 
 from __future__ import annotations
 
@@ -68,19 +69,47 @@ def test_the_same_seed_gives_the_same_plan(rock_set):
     assert first.parameters == second.parameters and first.seed == second.seed == 4
 
 
-def test_a_beam_keeps_several_towers_and_still_stacks_the_boxes(box_set, quick_contact):
-    plan = run_planner(
-        box_set, planner="contact", parameters={**quick_contact, "beam": 2}, seed=1, n_objects=3
+def test_a_dead_end_sends_the_search_back_to_try_another_stone(box_set, quick_contact):
+    boxes = [box_set.get(i) for i in ("box0", "box1", "box2")]
+    params = ContactParams(**quick_contact)
+    plain = ContactPlanner(params).plan(boxes, rng=np.random.default_rng(0))
+    assert plain.count == 3
+    second = plain.placements[1].object_id
+
+    class NothingOnSecond(TowerBuild):
+        """A judge under which whatever is placed right on ``second`` falls."""
+
+        def place(self, placement, obj, error=None):
+            below = self.bodies[-1].obj.id if self.bodies else None
+            return super().place(placement, obj, error) and below != second
+
+    judged = ContactPlanner(params, builder=NothingOnSecond).plan(
+        boxes, rng=np.random.default_rng(0)
     )
-    assert plan.count == 3
-    assert all(record.extra["towers"] <= 2 for record in plan.trace)
+    # the first tower ends on ``second``; the search goes back a layer and puts it on top
+    assert [p.object_id for p in judged.placements][-1] == second
+    assert judged.count == 3
+    assert judged.extra["search"]["dead_ends"] >= 2
+
+
+def test_the_expansions_budget_ends_the_search(box_set, quick_contact):
+    plan = run_planner(
+        box_set,
+        planner="contact",
+        parameters={**quick_contact, "expansions": 2},
+        seed=0,
+        n_objects=4,
+    )
+    assert plan.count == 2
+    assert plan.status.value == "limit_reached"
+    assert plan.extra["search"]["expansions"] == 2
 
 
 @pytest.mark.parametrize(
     ("values", "message"),
     [
         ({"yaws": 0}, r"^yaws must be an integer >= 1, got 0"),
-        ({"beam": 1.5}, r"^beam must be an integer >= 1, got 1.5"),
+        ({"expansions": 1.5}, r"^expansions must be an integer >= 1, got 1.5"),
         ({"top_weight": -1.0}, r"^top_weight must be"),
         ({"noise_mm": "a"}, r"^noise_mm must be"),
         ({"resting": 0, "random": 0}, r"resting and random are both 0"),

@@ -139,36 +139,31 @@ STOP_REASONS = {
 
 
 def outcome_lines(plan: Plan) -> list[str]:
-    """What the search found and why it stopped, in words, and what a final confirmation
-    dropped (the ``contact`` planner records it in ``extra.confirmation``)."""
-    considered = len(plan.object_hashes)
-    confirmation = plan.extra.get("confirmation") or {}
-    found = int(confirmation.get("found", plan.count))
-    dropped = [int(n) for n in confirmation.get("dropped_at", [])]
-    if dropped and found == considered:
-        reason = STOP_REASONS[Status.ALL_PLACED]
-    elif plan.status is Status.LIMIT_REACHED and plan.parameters.get("max_layers"):
+    """Why the search stopped, in words, and for ``contact`` (its ``extra.search``) how far it
+    climbed against what its confirmations kept."""
+    if plan.status is Status.LIMIT_REACHED and plan.parameters.get("max_layers"):
         reason = f"the layer limit was reached (max_layers={plan.parameters['max_layers']})"
+    elif plan.status is Status.LIMIT_REACHED and plan.parameters.get("expansions"):
+        reason = f"the search's budget was spent (expansions={plan.parameters['expansions']})"
     else:
         reason = STOP_REASONS[plan.status]
-    if not dropped:
-        return [f"stopped: {reason}"]
-    trials = int(plan.parameters.get("confirm_trials", 0))
-    check = "a nominal build"
-    if trials:
-        check += (
-            f" and {plural(trials, 'build')} with {plan.parameters.get('noise_mm', 0):g} mm, "
-            f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
+    lines = [f"stopped: {reason}"]
+    search = plan.extra.get("search")
+    if search:
+        trials = int(plan.parameters.get("confirm_trials", 0))
+        check = "a nominal build"
+        if trials:
+            check += (
+                f" and 9 in 10 of {plural(trials, 'build')} with "
+                f"{plan.parameters.get('noise_mm', 0):g} mm, "
+                f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
+            )
+        lines.append(
+            f"searched {plural(int(search['expansions']), 'tower')}, "
+            f"up to {plural(int(search['deepest']), 'object')} high; "
+            f"the tallest that stood in its confirmation ({check}) has {plan.count}"
         )
-    if len(dropped) == 1:
-        what, towers = "the top object", f"the tower of {dropped[0]}"
-    else:
-        what = f"the top {len(dropped)} objects"
-        towers = "the towers of " + ", ".join(map(str, dropped[:-1])) + f" and {dropped[-1]}"
-    return [
-        f"stopped with {plural(found, 'object')} placed: {reason}",
-        f"the final confirmation dropped {what}: {towers} did not pass it ({check})",
-    ]
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,5 +1,5 @@
 """The ``contact`` planner: placements found on the tower's actual top, screened by statics,
-checked in physics only for the finalists, with a beam over the order.
+checked in physics only for the finalists, with a depth-first search over the order.
 
 1. **Candidates from geometry** (:mod:`~stackplan.planning.placement`): every remaining object,
    in its ``resting`` most probable resting poses and ``random`` random orientations, each at
@@ -9,20 +9,23 @@ checked in physics only for the finalists, with a beam over the order.
    of its own contacts and of every interface below, forces inside the friction cones).
 2. **Ranking**: statics margin plus ``top_weight`` times the radius of the flat top the
    placement leaves for the next stone.
-3. **Physics for finalists**: down that ranking, the first ``finalists`` candidates whose
-   contact forces fit inside the friction cones (for the stone and for every stone below under
-   the added load) are built into the tower as ``stackplan verify`` builds one (every object
+3. **Physics for finalists**: down that ranking, up to ``finalists`` candidates whose contact
+   forces fit inside the friction cones (for the stone and for every stone below under the
+   added load) are built into the tower as ``stackplan verify`` builds one (every object
    dynamic, released at its target and left to settle): nominally, then, at the pose the stone
    came to rest at, on each of ``noise_trials`` builds of the tower kept with their own
    placement errors (``noise_mm``, ``noise_deg``; a fresh error for the new stone), and it must
-   stand in every one. The first that does is placed: its resting pose becomes its target, and
-   the noisy builds grow with it, so every later check meets the errors of the stones below.
-4. **A beam over the order**: the ``beam`` best partial towers (by count, then score) are
-   grown a layer at a time; each may pass up to ``beam`` children to the next layer.
-5. **Confirmation**: the tallest tower found is built as verify builds it (full times) and
-   ``confirm_trials`` times from the ground up with fresh placement errors; while it falls
-   nominally or in more than one in ten noisy builds, its top stone is dropped. So a plan
-   stands in verify's nominal build by construction.
+   stand in every one. One that does is placed: its resting pose becomes its target, and the
+   noisy builds grow with it, so every later check meets the errors of the stones below.
+4. **A depth-first search over the order**: the search climbs with the first finalist that
+   stands. Where no finalist stands (a dead end), the tower is **confirmed**: built as verify
+   builds it (full times) and ``confirm_trials`` times from the ground up with fresh placement
+   errors, and while it falls nominally or in more than one in ten noisy builds its top stone
+   is dropped. The tallest tower confirmed so far is the plan. The search then goes back to
+   the tower that was confirmed (a taller one would stand on the one that falls), or one stone
+   down when the whole tower was, and goes on with the next finalist of a stone not yet tried
+   there, until ``expansions`` towers have had their candidates made. So a plan stands in
+   verify's nominal build by construction.
 
 **From an observed tower** (``observed``, for ``stackplan replan`` and closed-loop execution):
 the search's first node is that tower, each observed object released at its observed pose
@@ -77,8 +80,8 @@ Builder = Callable[..., TowerBuild]
 @dataclass(frozen=True)
 class ContactParams:
     """Parameters of the ``contact`` planner: the candidates it makes per object, the finalists
-    it checks in physics, and the placement errors those checks and the final confirmation
-    meet (the steps are in the module docstring)."""
+    it checks in physics, the placement errors those checks and the confirmations meet, and
+    the search's budget (the steps are in the module docstring)."""
 
     resting: int = field(default=4, metadata={"help": "resting poses tried per object"})
     random: int = field(default=4, metadata={"help": "random orientations tried per object"})
@@ -89,22 +92,22 @@ class ContactParams:
     top_weight: float = field(
         default=0.3, metadata={"help": "weight of the flat top a placement leaves, in the rank"}
     )
-    finalists: int = field(
-        default=15, metadata={"help": "candidates checked in physics per tower and layer"}
-    )
+    finalists: int = field(default=15, metadata={"help": "candidates checked in physics per tower"})
     noise_trials: int = field(default=2, metadata={"help": "noisy builds a finalist must stand in"})
     noise_mm: float = field(default=2.0, metadata={"help": "placement error of the checks, mm"})
     noise_deg: float = field(
         default=2.0, metadata={"help": "placement error of the checks, degrees"}
     )
-    beam: int = field(default=1, metadata={"help": "partial towers kept per layer"})
+    expansions: int = field(
+        default=12, metadata={"help": "towers the search makes candidates on, per plan"}
+    )
     confirm_trials: int = field(
-        default=10, metadata={"help": "noisy builds of the final tower (0: none)"}
+        default=10, metadata={"help": "noisy builds of a confirmation (0: none)"}
     )
 
     def __post_init__(self) -> None:
         paramcheck.integers(self, ("resting", "random", "noise_trials", "confirm_trials"))
-        paramcheck.integers(self, ("yaws", "per_orientation", "finalists", "beam"), minimum=1)
+        paramcheck.integers(self, ("yaws", "per_orientation", "finalists", "expansions"), minimum=1)
         paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg"))
         paramcheck.typed(self)
         if self.resting + self.random == 0:
@@ -113,7 +116,7 @@ class ContactParams:
 
 @dataclass
 class _Node:
-    """A partial tower of the beam, with its build kept alive."""
+    """The tower the search stands on, with its builds kept alive."""
 
     objects: list[ObjectDef]
     placements: list[Placement]
@@ -272,34 +275,6 @@ class ContactPlanner:
                     return False
             return build.hold() and build.stands()
 
-    def _confirm(self, node: _Node, rng: np.random.Generator) -> tuple[_Node, list[int]]:
-        """Drop top stones until the tower stands in 9 of 10 of ``confirm_trials`` noisy builds
-        from the ground up (and nominally); the observed objects are never dropped. Returns
-        the node kept and the counts dropped at."""
-        p = self.params
-        dropped: list[int] = []
-        placements, objects = list(node.placements), list(node.objects)
-        allowed = p.confirm_trials // 10
-        while len(placements) > node.observed:
-            # the noisy builds first: they move on once at rest, and a tower that falls in
-            # them is dropped from without the nominal build's full times
-            falls = 0
-            for child in rng.spawn(p.confirm_trials):
-                errors = _observed_exactly(
-                    placement_errors(len(placements), self.noise, child), node
-                )
-                if not self._stands(placements, objects, errors):
-                    falls += 1
-                    if falls > allowed:
-                        break
-            if falls <= allowed and self._stands(placements, objects):
-                break
-            dropped.append(len(placements))
-            placements.pop()
-            objects.pop()
-        kept = _Node(objects, placements, None, score=node.score, observed=node.observed)
-        return kept, dropped
-
     # ------------------------------------------------------------------ search
 
     def plan(
@@ -322,93 +297,173 @@ class ContactPlanner:
             obj.id: shape_of(obj, resting=p.resting, random=p.random, yaws=p.yaws, rng=geometry_rng)
             for obj in objects
         }
-        root = _root(objects, observed)
-        root.build = self._build(root)
-        root.noisy = self._noisy_builds(root, check_rng)
-        beam = [root]
-        best = root
-        trace: list[LayerRecord] = []
-        layer = 0
-        status = Status.NO_VALID_CANDIDATE
-        if observed and root.count == len(objects):
-            status, beam = Status.ALL_PLACED, []
-            root.close()
+        node = _root(objects, observed)
+        search = _Search(
+            objects=list(objects),
+            shapes=shapes,
+            check_rng=check_rng,
+            confirm_rng=confirm_rng,
+            progress=progress,
+            robust=node.count,
+            best=list(node.placements),
+        )
+        node.build = self._build(node)
+        node.noisy = self._noisy_builds(node, check_rng)
         try:
-            while beam:
-                layer_started = time.perf_counter()
-                children: list[_Child] = []
-                evaluated = screened = checks = 0
-                for node in beam:
-                    placed = {o.id for o in node.objects}
-                    remaining = [shapes[o.id] for o in objects if o.id not in placed]
-                    if not remaining:
-                        continue
-                    tower = self._tower(node, shapes)
-                    found, touches = candidates(
-                        remaining, tower, per_orientation=p.per_orientation, top_weight=p.top_weight
-                    )
-                    evaluated += touches
-                    screened += len(found)
-                    passed = checks_here = 0
-                    for candidate in found:
-                        if checks_here >= p.finalists:
-                            break
-                        if not holds_by_friction(candidate):
-                            continue
-                        checks += 1
-                        checks_here += 1
-                        child = self._check(node, candidate, check_rng)
-                        if progress is not None:
-                            progress(
-                                ProgressEvent(
-                                    layer=layer,
-                                    candidates_tried=checks,
-                                    candidates_total=p.finalists * len(beam),
-                                    best_cost=None,
-                                    placed=best.count,
-                                )
-                            )
-                        if child is None:
-                            continue
-                        children.append(child)
-                        passed += 1
-                        if passed >= p.beam:
-                            break
-                children.sort(key=lambda c: -c.candidate.score)
-                chosen = children[: p.beam]
-                trace.append(
-                    LayerRecord(
-                        layer=layer,
-                        candidates=evaluated,
-                        valid=screened,
-                        best_cost=-chosen[0].candidate.score if chosen else None,
-                        chosen=chosen[0].placement.object_id if chosen else None,
-                        seconds=time.perf_counter() - layer_started,
-                        extra={"physics_checks": checks, "towers": len(beam)},
-                    )
-                )
-                beam = self._grow(beam, chosen, check_rng)
-                layer += 1
-                for node in beam:
-                    if (node.count, node.score) > (best.count, best.score):
-                        best = node
-                if beam and all(n.count == len(objects) for n in beam):
-                    status = Status.ALL_PLACED
-                    break
+            self._explore(node, search)
         finally:
-            for node in beam:
-                node.close()
-        kept, dropped = self._confirm(best, confirm_rng)
-        extra: dict[str, Any] = {"confirmation": {"found": best.count, "dropped_at": dropped}}
+            node.close()
+        best_placements = search.best
+        extra: dict[str, Any] = {
+            "search": {
+                "expansions": search.expansions,
+                "physics_checks": search.checks,
+                "dead_ends": search.dead_ends,
+                "deepest": search.deepest,
+            }
+        }
         if observed:
             extra["observed"] = [o.object_id for o in observed]
+        if len(best_placements) == len(objects):
+            status = Status.ALL_PLACED
+        elif search.expansions >= p.expansions:
+            status = Status.LIMIT_REACHED
+        else:
+            status = Status.NO_VALID_CANDIDATE
         return PlanResult(
-            placements=tuple(kept.placements),
-            status=Status.NO_VALID_CANDIDATE if dropped else status,
-            trace=tuple(trace),
+            placements=tuple(best_placements),
+            status=status,
+            trace=tuple(r for r in search.trace if r is not None),
             planning_seconds=time.perf_counter() - started,
             extra=extra,
         )
+
+    def _explore(self, node: _Node, search: _Search) -> int:
+        """Grow ``node``'s tower depth first, down the ranking of its candidates, and come back
+        to it as it was. Returns the count of the tower the search goes back to: one less
+        than ``node``'s, or fewer when a confirmation found that a lower tower falls."""
+        p = self.params
+        count = node.count
+        search.deepest = max(search.deepest, count)
+        if count == len(search.objects) or search.expansions >= p.expansions:
+            return self._dead_end(node, search)
+        expanded = time.perf_counter()
+        search.expansions += 1
+        record = len(search.trace)  # the trace lists the towers in the order they were expanded
+        search.trace.append(None)
+        placed = {o.id for o in node.objects}
+        remaining = [search.shapes[o.id] for o in search.objects if o.id not in placed]
+        found, touches = candidates(
+            remaining,
+            self._tower(node, search.shapes),
+            per_orientation=p.per_orientation,
+            top_weight=p.top_weight,
+        )
+        chosen: Candidate | None = None
+        checks = passed = 0
+        back = count - 1
+        above = 0.0  # seconds spent on the towers above this one
+        explored: set[str] = set()  # the stones whose towers on this one have been searched
+        for candidate in found:
+            if checks >= p.finalists or search.done:
+                break
+            if candidate.obj.id in explored or not holds_by_friction(candidate):
+                continue
+            checks += 1
+            search.checks += 1
+            child = self._check(node, candidate, search.check_rng)
+            if search.progress is not None:
+                search.progress(
+                    ProgressEvent(
+                        layer=count,
+                        candidates_tried=search.expansions,
+                        candidates_total=p.expansions,
+                        best_cost=None,
+                        placed=len(search.best),
+                    )
+                )
+            if child is None:
+                continue
+            passed += 1
+            chosen = chosen or candidate
+            explored.add(candidate.obj.id)
+            marks = self._descend(node, child)
+            climbed = time.perf_counter()
+            returned_to = self._explore(node, search)
+            above += time.perf_counter() - climbed
+            self._ascend(node, marks)
+            search.robust = min(search.robust, count)
+            if returned_to < count:
+                back = returned_to
+                break
+        if passed == 0 and not search.done:
+            back = self._dead_end(node, search)
+        search.trace[record] = LayerRecord(
+            layer=count,
+            candidates=touches,
+            valid=len(found),
+            best_cost=None if chosen is None else -chosen.score,
+            chosen=None if chosen is None else chosen.obj.id,
+            seconds=time.perf_counter() - expanded - above,
+            extra={"physics_checks": checks, "passed": passed},
+        )
+        return back
+
+    def _dead_end(self, node: _Node, search: _Search) -> int:
+        """``node``'s tower goes no higher: confirm it, dropping its top stones down to the
+        tower known to stand; the tallest confirmed so far is the plan. Returns the count of
+        the tower to go back to: the one confirmed (any tower on a taller one would stand on a
+        tower that falls), or one stone down when the whole tower stood."""
+        search.dead_ends += 1
+        if search.expansions >= self.params.expansions or node.count == len(search.objects):
+            search.done = True
+        count = node.count
+        while count > search.robust and not self._robust(node, count, search.confirm_rng):
+            count -= 1
+        search.robust = count
+        if count > len(search.best):
+            search.best = node.placements[:count]
+            if count == len(search.objects):
+                search.done = True
+        return count if count < node.count else count - 1
+
+    def _robust(self, node: _Node, count: int, rng: np.random.Generator) -> bool:
+        """Does the tower of ``node``'s first ``count`` objects stand in 9 of 10 of
+        ``confirm_trials`` noisy builds from the ground up, and nominally as verify builds it?"""
+        p = self.params
+        placements, objects = node.placements[:count], node.objects[:count]
+        falls, allowed = 0, p.confirm_trials // 10
+        # the noisy builds first: they move on once at rest, and a tower that falls in them
+        # is refused without the nominal build's full times
+        for child in rng.spawn(p.confirm_trials):
+            errors = _observed_exactly(placement_errors(count, self.noise, child), node)
+            if not self._stands(placements, objects, errors):
+                falls += 1
+                if falls > allowed:
+                    return False
+        return self._stands(placements, objects)
+
+    @staticmethod
+    def _descend(node: _Node, child: _Child) -> list:
+        """Place ``child`` on ``node``'s builds (nominal and noisy, each with the error its
+        check drew); the marks to :meth:`_ascend` with."""
+        builds = [node.build, *node.noisy]
+        marks = [build.mark() for build in builds]
+        node.build.place(child.placement, child.candidate.obj)
+        for build, error in zip(node.noisy, child.errors, strict=True):
+            build.place(child.placement, child.candidate.obj, error)
+        node.objects.append(child.candidate.obj)
+        node.placements.append(child.placement)
+        return marks
+
+    @staticmethod
+    def _ascend(node: _Node, marks: list) -> None:
+        """Take ``node``'s top object away again, its builds back to ``marks``."""
+        for build, mark in zip([node.build, *node.noisy], marks, strict=True):
+            build.rewind(mark)
+            build.forget(mark)
+        node.objects.pop()
+        node.placements.pop()
 
     def _tower(self, node: _Node, shapes: dict[str, Shape]) -> Tower:
         """The geometric tower of ``node`` as its build has it now (a stone released at its
@@ -419,36 +474,24 @@ class ContactPlanner:
         contacts = [self._contacts_below(build, k) for k in range(len(build.bodies))]
         return tower_of(node.objects, shapes, poses, contacts)
 
-    def _grow(
-        self, beam: list[_Node], chosen: list[_Child], rng: np.random.Generator
-    ) -> list[_Node]:
-        """The next layer's nodes: each parent's builds go on with its first chosen child (the
-        noisy ones with the errors its check drew); another child gets builds of its own."""
-        used: set[int] = set()
-        grown: list[_Node] = []
-        for child in chosen:
-            parent = child.parent
-            node = _Node(
-                objects=[*parent.objects, child.candidate.obj],
-                placements=[*parent.placements, child.placement],
-                build=None,
-                score=parent.score + child.candidate.score,
-                observed=parent.observed,
-            )
-            if id(parent) not in used:
-                used.add(id(parent))
-                node.build, node.noisy = parent.build, parent.noisy
-                parent.build, parent.noisy = None, []
-                node.build.place(child.placement, child.candidate.obj)
-                for build, error in zip(node.noisy, child.errors, strict=True):
-                    build.place(child.placement, child.candidate.obj, error)
-            else:
-                node.build = self._build(node)
-                node.noisy = self._noisy_builds(node, rng)
-            grown.append(node)
-        for parent in beam:
-            parent.close()
-        return grown
+
+@dataclass
+class _Search:
+    """The state of one plan's depth-first search."""
+
+    objects: list[ObjectDef]
+    shapes: dict[str, Shape]
+    check_rng: np.random.Generator
+    confirm_rng: np.random.Generator
+    progress: ProgressCallback | None
+    robust: int  # towers of up to this many objects on the current path stand robustly
+    best: list[Placement]  # the tallest robust tower found
+    expansions: int = 0
+    checks: int = 0
+    dead_ends: int = 0
+    deepest: int = 0
+    done: bool = False
+    trace: list[LayerRecord | None] = field(default_factory=list)
 
 
 def _root(objects: Sequence[ObjectDef], observed: Sequence[Observation]) -> _Node:
