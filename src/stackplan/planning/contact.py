@@ -122,7 +122,6 @@ class _Node:
     placements: list[Placement]
     build: TowerBuild | None  # nominal
     noisy: list[TowerBuild] = field(default_factory=list)  # with placement errors
-    score: float = 0.0
     observed: int = 0  # the first placements are an observed tower: no errors, never dropped
 
     @property
@@ -138,10 +137,12 @@ class _Node:
 
 @dataclass(frozen=True)
 class _Child:
-    parent: _Node
+    """A finalist that stood: the pose it came to rest at, and the placement error it met in
+    each of the tower's noisy builds."""
+
     candidate: Candidate
     placement: Placement
-    errors: tuple  # the placement error of each of the parent's noisy builds
+    errors: tuple
 
 
 class ContactPlanner:
@@ -254,7 +255,7 @@ class ContactPlanner:
         for build, error in zip(node.noisy, errors, strict=True):
             if self._try(build, placement, candidate.obj, error) is None:
                 return None
-        return _Child(node, candidate, placement, tuple(errors))
+        return _Child(candidate, placement, tuple(errors))
 
     def _stands(
         self,
