@@ -31,8 +31,10 @@ from stackplan.fileio import atomic_write_text
 from stackplan.planfile import load_plan
 
 #: The closed loop's default re-planning budget: two resting poses, three yaws, three
-#: finalists with one noisy build each, no confirmation (a few seconds a re-plan on one core).
+#: finalists with one noisy build each, no confirmation, ten towers searched (a few seconds a
+#: re-plan on one core).
 BUDGET: dict[str, Any] = {
+    "expansions": 10,
     "resting": 2,
     "random": 0,
     "yaws": 3,

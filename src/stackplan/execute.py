@@ -34,7 +34,7 @@ import numpy as np
 
 from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
-from stackplan.errors import ParameterError
+from stackplan.errors import ParameterError, PlanFileError
 from stackplan.observation import Observation
 from stackplan.physics.build import (
     BuildParams,
@@ -48,6 +48,7 @@ from stackplan.physics.pose import Pose
 from stackplan.physics.world import World
 from stackplan.planfile import Placement, Plan, Status, resolve_plan_objects
 from stackplan.planning.api import run_planner
+from stackplan.planning.registry import make_planner
 from stackplan.render import RenderParams, build_scene, compose, tower_bounds, tower_cameras
 from stackplan.verify import simulation_from_plan
 
@@ -201,11 +202,26 @@ class ExecuteReport:
         }
 
 
-def replan_parameters_of(plan: Plan, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The contact planner's parameters for a closed loop's re-plans: the plan's own (when
-    ``contact`` made it, else the defaults), updated with ``overrides``."""
+def replan_parameters_of(
+    plan: Plan, overrides: Mapping[str, Any] | None = None, *, source: str = "plan"
+) -> dict[str, Any]:
+    """The contact planner's parameters for re-plans of ``plan`` (read from ``source``): the
+    plan's own (when ``contact`` made it, else the defaults), updated with ``overrides``.
+
+    A plan whose own parameters this version's planner does not take (a plan from an older
+    version, say) is a :class:`PlanFileError` naming ``source``; bad ``overrides`` are a
+    :class:`ParameterError`."""
     base = dict(plan.parameters) if plan.planner == "contact" else {}
-    return {**base, **dict(overrides or {})}
+    try:
+        make_planner("contact", base, simulation=simulation_from_plan(plan, source=source))
+    except ParameterError as exc:
+        raise PlanFileError(
+            f"{source}: its planner parameters do not fit this version's contact planner, "
+            f"to re-plan with ({exc}); plan it again"
+        ) from None
+    parameters = {**base, **dict(overrides or {})}
+    make_planner("contact", parameters)
+    return parameters
 
 
 def _observe(
@@ -367,7 +383,11 @@ def execute_plan(
     objects = resolve_plan_objects(plan, object_set, source=source)
     by_id = {obj.id: obj for obj in objects}
     simulation_from_plan(plan, source=source)  # bad physics parameters fail before any trial
-    replan_parameters = replan_parameters_of(plan, replan_overrides)
+    replan_parameters = (
+        replan_parameters_of(plan, replan_overrides, source=source)
+        if params.loop == "closed"
+        else {}
+    )
     started = time.perf_counter()
     trials = []
     children = np.random.default_rng(seed).spawn(params.trials)
@@ -381,7 +401,7 @@ def execute_plan(
         planned=plan.count,
         params=params,
         build=build_params,
-        replan_parameters=replan_parameters if params.loop == "closed" else {},
+        replan_parameters=replan_parameters,
         seed=seed,
         trials=tuple(trials),
         seconds=time.perf_counter() - started,

@@ -36,6 +36,28 @@ def test_replan_continues_a_plan_and_verify_builds_the_result(
     assert main([*argv, "--out", str(out)]) == 2  # exists without --overwrite
 
 
+def test_a_plan_with_parameters_the_planner_no_longer_has_is_named(
+    box_set, tmp_path, capsys, quick_contact
+):
+    plan = run_planner(box_set, parameters=quick_contact, seed=2, n_objects=3)
+    data = plan.to_dict()
+    data["planner"]["parameters"]["beam"] = 2  # a parameter of an older version
+    plan_path = tmp_path / "old.json"
+    plan_path.write_text(json.dumps(data))
+    observed = save_observation(observations_of(plan.placements[:1]), tmp_path / "obs.json")
+    out = tmp_path / "new.json"
+    argv = ["replan", str(box_set.root), "--observed", str(observed), "--plan", str(plan_path)]
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"stackplan: error: {plan_path}: its planner parameters do not fit")
+    assert "beam" in err and err.count("\n") == 1 and not out.exists()
+    # open loop never re-plans: the old plan still executes; closed loop is refused the same way
+    assert main(["execute", str(plan_path), "--trials", "1"]) == 0
+    capsys.readouterr()
+    assert main(["execute", str(plan_path), "--trials", "1", "--loop", "closed"]) == 2
+    assert f"{plan_path}: its planner parameters do not fit" in capsys.readouterr().err
+
+
 #: A box turned 10 degrees about z: Bullet keeps only two contact points of a box flat on the
 #: ground square to the axes, and the planner's support polygon would be a line.
 TURNED = [0.0, 0.0, float(np.sin(np.radians(5))), float(np.cos(np.radians(5)))]

@@ -92,6 +92,29 @@ def test_a_dead_end_sends_the_search_back_to_try_another_stone(box_set, quick_co
     assert judged.extra["search"]["dead_ends"] >= 2
 
 
+def test_a_full_tower_that_fails_its_confirmation_sends_the_search_back(box_set, quick_contact):
+    boxes = [box_set.get(i) for i in ("box0", "box1", "box2")]
+    params = ContactParams(**quick_contact)
+    plain = [
+        p.object_id
+        for p in ContactPlanner(params).plan(boxes, rng=np.random.default_rng(0)).placements
+    ]
+    assert len(plain) == 3
+
+    class PlainOrderFalls(TowerBuild):
+        """A judge under which the plain plan's tower, whole, falls in its confirmation."""
+
+        def hold(self):
+            return super().hold() and [b.obj.id for b in self.bodies] != plain
+
+    judged = ContactPlanner(params, builder=PlainOrderFalls).plan(
+        boxes, rng=np.random.default_rng(0)
+    )
+    # the climb placed every box, but that tower fell: the search goes back and finds another
+    assert judged.count == 3
+    assert [p.object_id for p in judged.placements] != plain
+
+
 def test_the_expansions_budget_ends_the_search(box_set, quick_contact):
     plan = run_planner(
         box_set,

@@ -19,6 +19,7 @@ from stackplan.assets import load_object_set
 from stackplan.cli.common import check_output_file
 from stackplan.cli.plan import parse_param
 from stackplan.errors import ParameterError, PlanFileError
+from stackplan.execute import replan_parameters_of
 from stackplan.observation import INTERSECTION_TOLERANCE_MM, check_observation, load_observation
 from stackplan.physics.world import SimParams
 from stackplan.planfile import load_plan, resolve_plan_objects, save_plan
@@ -104,9 +105,8 @@ def run(args: argparse.Namespace) -> int:
             )
         resolve_plan_objects(plan, object_set, source=str(args.plan), ids=considered)
         ids = considered
-        if plan.planner == "contact":
-            parameters = dict(plan.parameters)
-        else:
+        parameters = replan_parameters_of(plan, source=str(args.plan))
+        if plan.planner != "contact":
             log.warning(
                 "%s: planned by %s; replanning with contact's defaults", args.plan, plan.planner
             )

@@ -416,7 +416,7 @@ class ContactPlanner:
         the tower to go back to: the one confirmed (any tower on a taller one would stand on a
         tower that falls), or one stone down when the whole tower stood."""
         search.dead_ends += 1
-        if search.expansions >= self.params.expansions or node.count == len(search.objects):
+        if search.expansions >= self.params.expansions:
             search.done = True
         count = node.count
         while count > search.robust and not self._robust(node, count, search.confirm_rng):
