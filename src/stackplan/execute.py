@@ -213,13 +213,15 @@ def replan_parameters_of(
     :class:`ParameterError`."""
     base = dict(plan.parameters) if plan.planner == "contact" else {}
     try:
-        make_planner("contact", base, simulation=simulation_from_plan(plan, source=source))
+        make_planner("contact", base)
     except ParameterError as exc:
         raise PlanFileError(
             f"{source}: its planner parameters do not fit this version's contact planner, "
             f"to re-plan with ({exc}); plan it again"
         ) from None
-    parameters = {**base, **dict(overrides or {})}
+    if not overrides:
+        return base
+    parameters = {**base, **dict(overrides)}
     make_planner("contact", parameters)
     return parameters
 
