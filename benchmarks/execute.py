@@ -36,7 +36,6 @@ from stackplan.planfile import load_plan
 BUDGET: dict[str, Any] = {
     "expansions": 10,
     "resting": 2,
-    "random": 0,
     "yaws": 3,
     "finalists": 3,
     "noise_trials": 1,

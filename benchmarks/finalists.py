@@ -70,7 +70,7 @@ def measure(args: argparse.Namespace) -> None:
     )
     rng = np.random.default_rng(plan.seed)
     shapes = {
-        i: shape_of(o, resting=params.resting, random=params.random, yaws=params.yaws, rng=rng)
+        i: shape_of(o, resting=params.resting, yaws=params.yaws, rng=rng)
         for i, o in objects.items()
     }
     node = _Node([objects[p.object_id] for p in base], base, None)

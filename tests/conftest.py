@@ -77,7 +77,6 @@ def quick_contact() -> dict[str, int]:
     resting pose and two yaws per object, two finalists per layer, no noisy builds."""
     return {
         "resting": 1,
-        "random": 0,
         "yaws": 2,
         "finalists": 2,
         "noise_trials": 0,

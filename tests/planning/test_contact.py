@@ -21,7 +21,7 @@ def test_a_box_on_a_box_is_offered_face_to_face_at_the_right_height(make_set):
     )
     low, up = objects.get("low"), objects.get("up")
     rng = np.random.default_rng(0)
-    shapes = {o.id: shape_of(o, resting=1, random=0, yaws=1, rng=rng) for o in (low, up)}
+    shapes = {o.id: shape_of(o, resting=1, yaws=1, rng=rng) for o in (low, up)}
     base, _ = candidates(
         [shapes["low"]], tower_of([], shapes, [], []), per_orientation=1, top_weight=0
     )
@@ -54,7 +54,6 @@ def test_it_stacks_boxes_into_a_tower_that_stands_in_verify(box_set, quick_conta
 def test_the_same_seed_gives_the_same_plan(rock_set):
     parameters = {
         "resting": 2,
-        "random": 1,
         "yaws": 2,
         "finalists": 2,
         "noise_trials": 1,
@@ -135,7 +134,7 @@ def test_the_expansions_budget_ends_the_search(box_set, quick_contact):
         ({"expansions": 1.5}, r"^expansions must be an integer >= 1, got 1.5"),
         ({"top_weight": -1.0}, r"^top_weight must be"),
         ({"noise_mm": "a"}, r"^noise_mm must be"),
-        ({"resting": 0, "random": 0}, r"resting and random are both 0"),
+        ({"resting": 0}, r"^resting must be an integer >= 1, got 0"),
     ],
 )
 def test_bad_parameters_get_one_line_naming_the_parameter(values, message):

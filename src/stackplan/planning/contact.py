@@ -2,11 +2,11 @@
 checked in physics only for the finalists, with a depth-first search over the order.
 
 1. **Candidates from geometry** (:mod:`~stackplan.planning.placement`): every remaining object,
-   in its ``resting`` most probable resting poses and ``random`` random orientations, each at
-   ``yaws`` yaws, is lowered onto the tower's top height map at every offset of a lattice over
-   the top stone; at the ``per_orientation`` offsets with the best support it is settled on its
-   contacts by a small tilt and screened by statics (centre of mass inside the contact polygon
-   of its own contacts and of every interface below, forces inside the friction cones).
+   in its ``resting`` most probable resting poses on a plane, each at ``yaws`` yaws, is lowered
+   onto the tower's top height map at every offset of a lattice over the top stone; at the
+   ``per_orientation`` offsets with the best support it is settled on its contacts by a small
+   tilt and screened by statics (centre of mass inside the contact polygon of its own contacts
+   and of every interface below, forces inside the friction cones).
 2. **Ranking**: statics margin plus ``top_weight`` times the radius of the flat top the
    placement leaves for the next stone.
 3. **Physics for finalists**: down that ranking, up to ``finalists`` candidates whose contact
@@ -84,7 +84,6 @@ class ContactParams:
     the search's budget (the steps are in the module docstring)."""
 
     resting: int = field(default=4, metadata={"help": "resting poses tried per object"})
-    random: int = field(default=4, metadata={"help": "random orientations tried per object"})
     yaws: int = field(default=6, metadata={"help": "yaws tried per orientation"})
     per_orientation: int = field(
         default=2, metadata={"help": "offsets settled and screened per orientation"}
@@ -106,12 +105,12 @@ class ContactParams:
     )
 
     def __post_init__(self) -> None:
-        paramcheck.integers(self, ("resting", "random", "noise_trials", "confirm_trials"))
-        paramcheck.integers(self, ("yaws", "per_orientation", "finalists", "expansions"), minimum=1)
+        paramcheck.integers(self, ("noise_trials", "confirm_trials"))
+        paramcheck.integers(
+            self, ("resting", "yaws", "per_orientation", "finalists", "expansions"), minimum=1
+        )
         paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg"))
         paramcheck.typed(self)
-        if self.resting + self.random == 0:
-            raise ParameterError("resting and random are both 0: no orientation to try")
 
 
 @dataclass
@@ -234,7 +233,6 @@ class ContactPlanner:
         extra = {
             "margin_mm": candidate.margin_m * 1000.0,
             "top_radius_mm": candidate.top_radius_m * 1000.0,
-            "orientation": candidate.kind,
             **candidate.extra,
         }
         released = Placement(
@@ -295,7 +293,7 @@ class ContactPlanner:
         started = time.perf_counter()
         geometry_rng, check_rng, confirm_rng = rng.spawn(3)
         shapes = {
-            obj.id: shape_of(obj, resting=p.resting, random=p.random, yaws=p.yaws, rng=geometry_rng)
+            obj.id: shape_of(obj, resting=p.resting, yaws=p.yaws, rng=geometry_rng)
             for obj in objects
         }
         node = _root(objects, observed)

@@ -1,7 +1,7 @@
 """Candidate placements from geometry alone: where each stone comes to rest on the tower's top.
 
-For every remaining object, every orientation (its resting poses on a plane and random
-orientations, each at several yaws) is lowered onto the tower's actual top surface at many x-y
+For every remaining object, every orientation (its most probable resting poses on a plane, each
+at several yaws) is lowered onto the tower's actual top surface at many x-y
 offsets at once (:func:`stackplan.geometry.heightmap.contact_heights`). At the offsets whose
 first touch already has support around the centre of mass, the object is settled by a small
 tilt about its centre of mass (:func:`stackplan.planning.statics.rest`) and screened by
@@ -66,7 +66,6 @@ class Orientation:
 
     rotation: Rotation  # object frame -> world, before the rest's tilt
     under: HeightMap  # underside relative to the centre of mass
-    kind: str  # "resting" or "random"
 
 
 @dataclass(frozen=True)
@@ -119,7 +118,6 @@ class Candidate:
     margin_m: float  # the smallest statics margin, this stone's and every interface's below
     top_radius_m: float  # radius of the largest circle in the flat top it leaves
     support_area_m2: float
-    kind: str
     grip: tuple[np.ndarray, np.ndarray, float] | None = None  # contact points, normals, friction
     loads: tuple[tuple[Interface, np.ndarray], ...] = ()  # interfaces above the base, new centre
     extra: dict = field(default_factory=dict)
@@ -151,35 +149,25 @@ def shape_of(
     obj: ObjectDef,
     *,
     resting: int,
-    random: int,
     yaws: int,
     rng: np.random.Generator,
 ) -> Shape:
-    """Surface points and the orientations to try of ``obj``.
-
-    ``resting`` most probable resting poses and ``random`` uniformly random rotations (drawn
-    with ``rng``), each at ``yaws`` yaws evenly spaced from a random phase.
-    """
+    """Surface points and the orientations to try of ``obj``: its ``resting`` most probable
+    resting poses on a plane, each at ``yaws`` yaws evenly spaced from a random phase (drawn
+    with ``rng``)."""
     mesh: trimesh.Trimesh = obj.load_mesh()
     # heights from the convex parts that physics collides (its precise definition), not from
     # the scan: the parts bridge the scan's small hollows, by a millimetre or more
     points = _surface_points(str(obj.folder), obj.sha256).copy()
-    bases: list[tuple[Rotation, str]] = []
-    if resting:
-        poses = resting_poses(mesh, params=RestingParams(max_poses=resting), name=obj.id)
-        bases += [(pose.rotation, "resting") for pose in poses]
-    for _ in range(random):
-        q = rng.normal(size=4)
-        bases.append((Rotation.from_quat(q / np.linalg.norm(q)), "random"))
     orientations = []
-    for base, kind in bases:
+    for pose in resting_poses(mesh, params=RestingParams(max_poses=resting), name=obj.id):
         phase = rng.uniform(0.0, 2 * np.pi)
         for k in range(yaws):
             yaw = Rotation.from_euler("z", phase + 2 * np.pi * k / yaws)
-            rotation = yaw * base
+            rotation = yaw * pose.rotation
             under = heightmap.underside(rotation.apply(points), cell_m=CELL_M)
             under = HeightMap(under.origin_xy, under.cell_m, under.z - PROUD_M)
-            orientations.append(Orientation(rotation, under, kind))
+            orientations.append(Orientation(rotation, under))
     coarse = points[:: max(1, len(points) // 20000)]
     return Shape(obj, points, coarse, tuple(orientations))
 
@@ -379,7 +367,6 @@ def _screened(
         margin_m=margin,
         top_radius_m=top,
         support_area_m2=area,
-        kind=orientation.kind,
         grip=grip,
         loads=tuple(
             (
