@@ -78,14 +78,12 @@ def measure(args: argparse.Namespace) -> None:
     tower = planner._tower(node, shapes)
     placed = {p.object_id for p in base}
     remaining = [shapes[i] for i in considered if i not in placed]
-    found, _ = candidates(
-        remaining, tower, per_orientation=params.per_orientation, top_weight=params.top_weight
-    )
+    found, _ = candidates(remaining, tower, per_orientation=params.per_orientation)
     print(
         "| rank | object | standing rate | score (mm) | margin (mm) | own margin (mm) "
-        "| future margin (mm) | top radius (mm) | support (cm^2) | tilt (deg) |"
+        "| future margin (mm) | support (cm^2) | tilt (deg) |"
     )
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     rates = []
     finalists = [c for c in found if holds_by_friction(c)][: args.finalists]
     for rank, candidate in enumerate(finalists, start=1):
@@ -109,7 +107,7 @@ def measure(args: argparse.Namespace) -> None:
         print(
             f"| {rank} | {candidate.obj.id} | {rate} | {candidate.score * 1e3:.1f} "
             f"| {candidate.margin_m * 1e3:.1f} | {e['own_margin_mm']:.1f} "
-            f"| {e['future_margin_mm']:.1f} | {candidate.top_radius_m * 1e3:.1f} "
+            f"| {e['future_margin_mm']:.1f} "
             f"| {candidate.support_area_m2 * 1e4:.1f} | {e['tilt_deg']:.1f} |"
         )
     node.close()

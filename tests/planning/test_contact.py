@@ -22,9 +22,7 @@ def test_a_box_on_a_box_is_offered_face_to_face_at_the_right_height(make_set):
     low, up = objects.get("low"), objects.get("up")
     rng = np.random.default_rng(0)
     shapes = {o.id: shape_of(o, resting=1, yaws=1, rng=rng) for o in (low, up)}
-    base, _ = candidates(
-        [shapes["low"]], tower_of([], shapes, [], []), per_orientation=1, top_weight=0
-    )
+    base, _ = candidates([shapes["low"]], tower_of([], shapes, [], []), per_orientation=1)
     lying = base[0].pose
     assert lying.position[2] == pytest.approx(0.05 + PROUD_M, abs=1e-3)  # flat on the ground
     ground = (
@@ -33,7 +31,7 @@ def test_a_box_on_a_box_is_offered_face_to_face_at_the_right_height(make_set):
         0.64,
     )
     tower = tower_of([low], shapes, [lying], [ground])
-    found, touches = candidates([shapes["up"]], tower, per_orientation=2, top_weight=0)
+    found, touches = candidates([shapes["up"]], tower, per_orientation=2)
     assert touches > 10 and found
     best = found[0]
     top = lying.transform_points(shapes["low"].points)[:, 2].max()
@@ -132,7 +130,7 @@ def test_the_expansions_budget_ends_the_search(box_set, quick_contact):
     [
         ({"yaws": 0}, r"^yaws must be an integer >= 1, got 0"),
         ({"expansions": 1.5}, r"^expansions must be an integer >= 1, got 1.5"),
-        ({"top_weight": -1.0}, r"^top_weight must be"),
+        ({"noise_deg": -1.0}, r"^noise_deg must be"),
         ({"noise_mm": "a"}, r"^noise_mm must be"),
         ({"resting": 0}, r"^resting must be an integer >= 1, got 0"),
     ],

@@ -7,8 +7,8 @@ checked in physics only for the finalists, with a depth-first search over the or
    ``per_orientation`` offsets with the best support it is settled on its contacts by a small
    tilt and screened by statics (centre of mass inside the contact polygon of its own contacts
    and of every interface below, forces inside the friction cones).
-2. **Ranking**: statics margin plus ``top_weight`` times the radius of the flat top the
-   placement leaves for the next stone.
+2. **Ranking**: the statics margin, the least of the candidate's own, of every interface below
+   and of the margin the centre of the flat top it leaves would give the stones to come.
 3. **Physics for finalists**: down that ranking, up to ``finalists`` candidates whose contact
    forces fit inside the friction cones (for the stone and for every stone below under the
    added load) are built into the tower as ``stackplan verify`` builds one (every object
@@ -88,9 +88,6 @@ class ContactParams:
     per_orientation: int = field(
         default=2, metadata={"help": "offsets settled and screened per orientation"}
     )
-    top_weight: float = field(
-        default=0.3, metadata={"help": "weight of the flat top a placement leaves, in the rank"}
-    )
     finalists: int = field(default=15, metadata={"help": "candidates checked in physics per tower"})
     noise_trials: int = field(default=2, metadata={"help": "noisy builds a finalist must stand in"})
     noise_mm: float = field(default=2.0, metadata={"help": "placement error of the checks, mm"})
@@ -109,7 +106,7 @@ class ContactParams:
         paramcheck.integers(
             self, ("resting", "yaws", "per_orientation", "finalists", "expansions"), minimum=1
         )
-        paramcheck.numbers(self, ("top_weight", "noise_mm", "noise_deg"))
+        paramcheck.numbers(self, ("noise_mm", "noise_deg"))
         paramcheck.typed(self)
 
 
@@ -232,7 +229,6 @@ class ContactPlanner:
         assert node.build is not None
         extra = {
             "margin_mm": candidate.margin_m * 1000.0,
-            "top_radius_mm": candidate.top_radius_m * 1000.0,
             **candidate.extra,
         }
         released = Placement(
@@ -356,7 +352,6 @@ class ContactPlanner:
             remaining,
             self._tower(node, search.shapes),
             per_orientation=p.per_orientation,
-            top_weight=p.top_weight,
         )
         chosen: Candidate | None = None
         checks = passed = 0

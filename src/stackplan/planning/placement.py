@@ -5,11 +5,10 @@ at several yaws) is lowered onto the tower's actual top surface at many x-y
 offsets at once (:func:`stackplan.geometry.heightmap.contact_heights`). At the offsets whose
 first touch already has support around the centre of mass, the object is settled by a small
 tilt about its centre of mass (:func:`stackplan.planning.statics.rest`) and screened by
-statics (:class:`Screen`): the centre of mass must lie inside the new contact polygon, the
-contact forces inside the friction cones, and the centre of mass of everything above each
-interface below inside that interface's contacts, all with a margin. What passes is ranked by
-that margin plus what the new top offers the next stone (``top_weight`` times the radius of the
-largest circle in the flat top it leaves).
+statics: the centre of mass must lie inside the new contact polygon, the contact forces inside
+the friction cones, and the centre of mass of everything above each interface below inside
+that interface's contacts, all with a margin. What passes is ranked by that margin and by the
+margin the centre of the flat top it leaves would give the stones to come.
 
 No physics runs here: thousands of candidates a layer cost about what a few physics drops do.
 """
@@ -116,7 +115,6 @@ class Candidate:
     pose: Pose
     score: float
     margin_m: float  # the smallest statics margin, this stone's and every interface's below
-    top_radius_m: float  # radius of the largest circle in the flat top it leaves
     support_area_m2: float
     grip: tuple[np.ndarray, np.ndarray, float] | None = None  # contact points, normals, friction
     loads: tuple[tuple[Interface, np.ndarray], ...] = ()  # interfaces above the base, new centre
@@ -282,16 +280,14 @@ def _normals(terrain: HeightMap, cells: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
-def flat_top(points: np.ndarray) -> tuple[float, np.ndarray]:
-    """How wide the flat top of a stone is (its points in the world, (n, 3)), and where:
-    twice the area over the perimeter of the hull of the points within ``TOP_BAND_M`` of its
-    highest (a disc's radius, a strip's half width), and that hull's centroid (2,)."""
+def flat_top(points: np.ndarray) -> np.ndarray:
+    """Where the flat top of a stone is (its points in the world, (n, 3)): the centroid (2,) of
+    the hull of the points within ``TOP_BAND_M`` of its highest, where the next stone rests."""
     flat = points[points[:, 2] >= points[:, 2].max() - TOP_BAND_M, :2]
     polygon = convex_hull_2d(flat) if len(flat) >= 3 else flat
     if len(polygon) < 3:
-        return 0.0, flat.mean(axis=0)
-    perimeter = float(np.linalg.norm(polygon - np.roll(polygon, 1, axis=0), axis=1).sum())
-    return 2.0 * polygon_area(polygon) / perimeter, polygon.mean(axis=0)
+        return flat.mean(axis=0)
+    return polygon.mean(axis=0)
 
 
 def _screened(
@@ -301,7 +297,6 @@ def _screened(
     offset: np.ndarray,
     com_z: float,
     *,
-    top_weight: float,
     friction: float,
 ) -> Candidate | None:
     """Settle one touch, screen it by statics and score it; None when it fails the screen.
@@ -354,7 +349,7 @@ def _screened(
     rotation = settled.rotation * rotation
     position = np.array([com_xy[0], com_xy[1], com_z + settled.drop_m + LIFT_M])
     pose = Pose.from_rotation(position, rotation)
-    top, top_xy = flat_top(pose.transform_points(shape.coarse))
+    top_xy = flat_top(pose.transform_points(shape.coarse))
     # the stones still to come rest on that top: in the end what every interface carries has
     # its centre of mass over it, so its margin there is what the tower can still take
     polygons = [settled.polygon, *(i.polygon for i in tower.interfaces[1:])]
@@ -363,9 +358,8 @@ def _screened(
     return Candidate(
         obj=shape.obj,
         pose=pose,
-        score=min(margin, future) + top_weight * top,
+        score=min(margin, future),
         margin_m=margin,
-        top_radius_m=top,
         support_area_m2=area,
         grip=grip,
         loads=tuple(
@@ -407,7 +401,6 @@ def candidates(
     tower: Tower,
     *,
     per_orientation: int,
-    top_weight: float,
 ) -> tuple[list[Candidate], int]:
     """Every screened candidate of ``shapes`` on ``tower``, best first, and how many touches
     were evaluated (offsets times orientations)."""
@@ -425,7 +418,6 @@ def candidates(
                     tower,
                     np.zeros(2, dtype=np.int64),
                     0.0,
-                    top_weight=top_weight,
                     friction=friction,
                 )
                 if c is not None:
@@ -449,7 +441,6 @@ def candidates(
                     tower,
                     offsets[k],
                     float(z[k]),
-                    top_weight=top_weight,
                     friction=friction,
                 )
                 if c is not None:
