@@ -31,14 +31,12 @@ from stackplan.fileio import atomic_write_text
 from stackplan.planfile import load_plan
 
 #: The closed loop's default re-planning budget: two resting poses, three yaws, three
-#: finalists with one noisy build each, no confirmation, ten towers searched (a few seconds a
-#: re-plan on one core).
+#: finalists, no confirmation, ten towers searched (a few seconds a re-plan on one core).
 BUDGET: dict[str, Any] = {
     "expansions": 10,
     "resting": 2,
     "yaws": 3,
     "finalists": 3,
-    "noise_trials": 1,
     "confirm_trials": 0,
 }
 

@@ -64,7 +64,7 @@ def measure(args: argparse.Namespace) -> None:
     resolved = resolve_plan_objects(plan, object_set, source=args.plan, ids=considered)
     objects = {o.id: o for o in resolved}
     base = list(plan.placements[: args.base])
-    # the planner's noisy builds, with the placement errors asked for
+    # the confirmation's builds, with the placement errors asked for
     planner = ContactPlanner(
         dataclasses.replace(params, noise_mm=args.noise_mm, noise_deg=args.noise_deg)
     )

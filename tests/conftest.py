@@ -74,12 +74,11 @@ def rock_set(tmp_path_factory) -> ObjectSet:
 @pytest.fixture
 def quick_contact() -> dict[str, int]:
     """Parameters of the default planner (``contact``) for a search of a second or less: one
-    resting pose and two yaws per object, two finalists per layer, no noisy builds."""
+    resting pose and two yaws per object, two finalists per layer, no confirmation."""
     return {
         "resting": 1,
         "yaws": 2,
         "finalists": 2,
-        "noise_trials": 0,
         "confirm_trials": 0,
     }
 

@@ -54,7 +54,6 @@ def test_the_same_seed_gives_the_same_plan(rock_set):
         "resting": 2,
         "yaws": 2,
         "finalists": 2,
-        "noise_trials": 1,
         "confirm_trials": 2,
     }
     first = run_planner(rock_set, planner="contact", parameters=parameters, seed=4, n_objects=3)

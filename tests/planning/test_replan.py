@@ -27,9 +27,7 @@ def test_an_exact_observation_gives_the_plans_own_continuation(box_set, quick_co
 
     What "the same" can mean: the observed tower is rebuilt from its poses in a world of its
     own, not continued from the search's build, so its physics (its contact points above all)
-    is close to the original's, not identical; and the continuation is the plan's own only
-    without noisy checks (``noise_trials`` 0, as here): with them the original search's noisy
-    builds carry placement errors of the first stone that the observed one does not have."""
+    is close to the original's, not identical."""
     plan = run_planner(box_set, parameters=quick_contact, seed=5, n_objects=4)
     assert plan.count == 4
     observed_steps = 1

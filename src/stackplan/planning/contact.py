@@ -12,25 +12,22 @@ checked in physics only for the finalists, with a depth-first search over the or
 3. **Physics for finalists**: down that ranking, up to ``finalists`` candidates whose contact
    forces fit inside the friction cones (for the stone and for every stone below under the
    added load) are built into the tower as ``stackplan verify`` builds one (every object
-   dynamic, released at its target and left to settle): nominally, then, at the pose the stone
-   came to rest at, on each of ``noise_trials`` builds of the tower kept with their own
-   placement errors (``noise_mm``, ``noise_deg``; a fresh error for the new stone), and it must
-   stand in every one. One that does is placed: its resting pose becomes its target, and the
-   noisy builds grow with it, so every later check meets the errors of the stones below.
+   dynamic, released at its target and left to settle). One that stands is placed: the pose
+   it came to rest at becomes its target.
 4. **A depth-first search over the order**: the search climbs with the first finalist that
    stands. Where no finalist stands (a dead end), the tower is **confirmed**: built as verify
-   builds it (full times) and ``confirm_trials`` times from the ground up with fresh placement
-   errors, and while it falls nominally or in more than one in ten noisy builds its top stone
-   is dropped. The tallest tower confirmed so far is the plan. The search then goes back to
-   the tower that was confirmed (a taller one would stand on the one that falls), or one stone
-   down when the whole tower was, and goes on with the next finalist of a stone not yet tried
-   there, until ``expansions`` towers have had their candidates made. So a plan stands in
-   verify's nominal build by construction.
+   builds it (full times) and ``confirm_trials`` times from the ground up with placement
+   errors (``noise_mm``, ``noise_deg``), and while it falls nominally or in more than one in
+   ten noisy builds its top stone is dropped. The tallest tower confirmed so far is the plan.
+   The search then goes back to the tower that was confirmed (a taller one would stand on the
+   one that falls), or one stone down when the whole tower was, and goes on with the next
+   finalist of a stone not yet tried there, until ``expansions`` towers have had their
+   candidates made. So a plan stands in verify's nominal build by construction.
 
 **From an observed tower** (``observed``, for ``stackplan replan`` and closed-loop execution):
 the search's first node is that tower, each observed object released at its observed pose
-(all dynamic) and settled; the observed objects get no placement error in the noisy builds,
-the confirmation never drops them, and the plan's first steps are theirs.
+(all dynamic) and settled; the observed objects get no placement error in the confirmation's
+builds, which never drop them, and the plan's first steps are theirs.
 
 The search's builds move on once the tower is at rest (``REST_SPEED_MM_S``); only the
 confirmation's nominal build runs verify's full times.
@@ -80,8 +77,8 @@ Builder = Callable[..., TowerBuild]
 @dataclass(frozen=True)
 class ContactParams:
     """Parameters of the ``contact`` planner: the candidates it makes per object, the finalists
-    it checks in physics, the placement errors those checks and the confirmations meet, and
-    the search's budget (the steps are in the module docstring)."""
+    it checks in physics, the placement errors the confirmations meet, and the search's
+    budget (the steps are in the module docstring)."""
 
     resting: int = field(default=4, metadata={"help": "resting poses tried per object"})
     yaws: int = field(default=6, metadata={"help": "yaws tried per orientation"})
@@ -89,20 +86,21 @@ class ContactParams:
         default=2, metadata={"help": "offsets settled and screened per orientation"}
     )
     finalists: int = field(default=15, metadata={"help": "candidates checked in physics per tower"})
-    noise_trials: int = field(default=2, metadata={"help": "noisy builds a finalist must stand in"})
-    noise_mm: float = field(default=2.0, metadata={"help": "placement error of the checks, mm"})
+    noise_mm: float = field(
+        default=2.0, metadata={"help": "placement error of the confirmations, mm"}
+    )
     noise_deg: float = field(
-        default=2.0, metadata={"help": "placement error of the checks, degrees"}
+        default=2.0, metadata={"help": "placement error of the confirmations, degrees"}
     )
     expansions: int = field(
-        default=12, metadata={"help": "towers the search makes candidates on, per plan"}
+        default=18, metadata={"help": "towers the search makes candidates on, per plan"}
     )
     confirm_trials: int = field(
         default=10, metadata={"help": "noisy builds of a confirmation (0: none)"}
     )
 
     def __post_init__(self) -> None:
-        paramcheck.integers(self, ("noise_trials", "confirm_trials"))
+        paramcheck.integers(self, ("confirm_trials",))
         paramcheck.integers(
             self, ("resting", "yaws", "per_orientation", "finalists", "expansions"), minimum=1
         )
@@ -112,12 +110,11 @@ class ContactParams:
 
 @dataclass
 class _Node:
-    """The tower the search stands on, with its builds kept alive."""
+    """The tower the search stands on, with its nominal build kept alive."""
 
     objects: list[ObjectDef]
     placements: list[Placement]
-    build: TowerBuild | None  # nominal
-    noisy: list[TowerBuild] = field(default_factory=list)  # with placement errors
+    build: TowerBuild | None
     observed: int = 0  # the first placements are an observed tower: no errors, never dropped
 
     @property
@@ -125,20 +122,9 @@ class _Node:
         return len(self.placements)
 
     def close(self) -> None:
-        for build in [self.build, *self.noisy]:
-            if build is not None:
-                build.close()
-        self.build, self.noisy = None, []
-
-
-@dataclass(frozen=True)
-class _Child:
-    """A finalist that stood: the pose it came to rest at, and the placement error it met in
-    each of the tower's noisy builds."""
-
-    candidate: Candidate
-    placement: Placement
-    errors: tuple
+        if self.build is not None:
+            self.build.close()
+        self.build = None
 
 
 class ContactPlanner:
@@ -164,38 +150,24 @@ class ContactPlanner:
 
     # ------------------------------------------------------------------ physics
 
-    def _build(
-        self, node: _Node, errors: Sequence[tuple[np.ndarray, Any]] | None = None
-    ) -> TowerBuild:
-        """A build of ``node``'s tower from the ground up, nominal or with ``errors``."""
+    def _build(self, node: _Node) -> TowerBuild:
+        """A nominal build of ``node``'s tower from the ground up, moving on once at rest."""
         build = self.builder(
-            self.noise if errors else self.judge,
-            self.simulation,
-            nominal=errors is None,
-            rest_speed_mm_s=REST_SPEED_MM_S,
+            self.judge, self.simulation, nominal=True, rest_speed_mm_s=REST_SPEED_MM_S
         )
-        for index, (placement, obj) in enumerate(zip(node.placements, node.objects, strict=True)):
-            build.place(placement, obj, None if errors is None else errors[index])
+        for placement, obj in zip(node.placements, node.objects, strict=True):
+            build.place(placement, obj)
         return build
 
-    def _noisy_builds(self, node: _Node, rng: np.random.Generator) -> list[TowerBuild]:
-        """``noise_trials`` builds of ``node``'s tower, each with its own placement errors
-        (none for the observed objects: they are where they were seen)."""
-        return [
-            self._build(node, _observed_exactly(placement_errors(node.count, self.noise, c), node))
-            for c in rng.spawn(self.params.noise_trials)
-        ]
-
     @staticmethod
-    def _try(build: TowerBuild, placement: Placement, obj: ObjectDef, error=None):
+    def _try(build: TowerBuild, placement: Placement, obj: ObjectDef):
         """Place on ``build`` and go back; the pose it comes to rest at, or None if it falls."""
         mark = build.mark()
         try:
-            if not (build.place(placement, obj, error) and build.stands()):
+            if not (build.place(placement, obj) and build.stands()):
                 log.debug(
-                    "%s falls%s: %s",
+                    "%s falls: %s",
                     obj.id,
-                    " in a noisy build" if error is not None else "",
                     [(m.object_id, m.failure) for m in build.result().motions if m.failure],
                 )
                 return None
@@ -223,33 +195,17 @@ class ContactPlanner:
             body.obj.friction * under,
         )
 
-    def _check(self, node: _Node, candidate: Candidate, rng: np.random.Generator) -> _Child | None:
-        """Build ``candidate`` on ``node``'s nominal tower, then at the pose it rests at, with
-        a fresh placement error, on each of the node's noisy builds; None when one falls."""
+    def _check(self, node: _Node, candidate: Candidate) -> Placement | None:
+        """Build ``candidate`` on ``node``'s tower: the placement at the pose it comes to rest
+        at, or None when it falls."""
         assert node.build is not None
-        extra = {
-            "margin_mm": candidate.margin_m * 1000.0,
-            **candidate.extra,
-        }
-        released = Placement(
-            candidate.obj.id,
-            candidate.pose,
-            -candidate.score,
-            candidate.support_area_m2,
-            0.0,
-            extra,
-        )
+        extra = {"margin_mm": candidate.margin_m * 1000.0, **candidate.extra}
+        score, area = -candidate.score, candidate.support_area_m2
+        released = Placement(candidate.obj.id, candidate.pose, score, area, 0.0, extra)
         rested = self._try(node.build, released, candidate.obj)
         if rested is None:
             return None
-        placement = Placement(
-            candidate.obj.id, rested, -candidate.score, candidate.support_area_m2, 0.0, extra
-        )
-        errors = placement_errors(len(node.noisy), self.noise, rng)
-        for build, error in zip(node.noisy, errors, strict=True):
-            if self._try(build, placement, candidate.obj, error) is None:
-                return None
-        return _Child(candidate, placement, tuple(errors))
+        return Placement(candidate.obj.id, rested, score, area, 0.0, extra)
 
     def _stands(
         self,
@@ -287,7 +243,7 @@ class ContactPlanner:
         rest of ``objects`` is planned on it."""
         p = self.params
         started = time.perf_counter()
-        geometry_rng, check_rng, confirm_rng = rng.spawn(3)
+        geometry_rng, confirm_rng = rng.spawn(2)
         shapes = {
             obj.id: shape_of(obj, resting=p.resting, yaws=p.yaws, rng=geometry_rng)
             for obj in objects
@@ -296,14 +252,12 @@ class ContactPlanner:
         search = _Search(
             objects=list(objects),
             shapes=shapes,
-            check_rng=check_rng,
             confirm_rng=confirm_rng,
             progress=progress,
             robust=node.count,
             best=list(node.placements),
         )
         node.build = self._build(node)
-        node.noisy = self._noisy_builds(node, check_rng)
         try:
             self._explore(node, search)
         finally:
@@ -365,7 +319,7 @@ class ContactPlanner:
                 continue
             checks += 1
             search.checks += 1
-            child = self._check(node, candidate, search.check_rng)
+            placement = self._check(node, candidate)
             if search.progress is not None:
                 search.progress(
                     ProgressEvent(
@@ -376,16 +330,16 @@ class ContactPlanner:
                         placed=len(search.best),
                     )
                 )
-            if child is None:
+            if placement is None:
                 continue
             passed += 1
             chosen = chosen or candidate
             explored.add(candidate.obj.id)
-            marks = self._descend(node, child)
+            mark = self._descend(node, candidate.obj, placement)
             climbed = time.perf_counter()
             returned_to = self._explore(node, search)
             above += time.perf_counter() - climbed
-            self._ascend(node, marks)
+            self._ascend(node, mark)
             search.robust = min(search.robust, count)
             if returned_to < count:
                 back = returned_to
@@ -438,24 +392,21 @@ class ContactPlanner:
         return self._stands(placements, objects)
 
     @staticmethod
-    def _descend(node: _Node, child: _Child) -> list:
-        """Place ``child`` on ``node``'s builds (nominal and noisy, each with the error its
-        check drew); the marks to :meth:`_ascend` with."""
-        builds = [node.build, *node.noisy]
-        marks = [build.mark() for build in builds]
-        node.build.place(child.placement, child.candidate.obj)
-        for build, error in zip(node.noisy, child.errors, strict=True):
-            build.place(child.placement, child.candidate.obj, error)
-        node.objects.append(child.candidate.obj)
-        node.placements.append(child.placement)
-        return marks
+    def _descend(node: _Node, obj: ObjectDef, placement: Placement):
+        """Place ``obj`` at ``placement`` on ``node``'s tower; the mark to :meth:`_ascend` with."""
+        assert node.build is not None
+        mark = node.build.mark()
+        node.build.place(placement, obj)
+        node.objects.append(obj)
+        node.placements.append(placement)
+        return mark
 
     @staticmethod
-    def _ascend(node: _Node, marks: list) -> None:
-        """Take ``node``'s top object away again, its builds back to ``marks``."""
-        for build, mark in zip([node.build, *node.noisy], marks, strict=True):
-            build.rewind(mark)
-            build.forget(mark)
+    def _ascend(node: _Node, mark) -> None:
+        """Take ``node``'s top object away again, its build back to ``mark``."""
+        assert node.build is not None
+        node.build.rewind(mark)
+        node.build.forget(mark)
         node.objects.pop()
         node.placements.pop()
 
@@ -475,7 +426,6 @@ class _Search:
 
     objects: list[ObjectDef]
     shapes: dict[str, Shape]
-    check_rng: np.random.Generator
     confirm_rng: np.random.Generator
     progress: ProgressCallback | None
     robust: int  # towers of up to this many objects on the current path stand robustly
