@@ -59,7 +59,7 @@ def test_demo_writes_every_output_and_prints_the_summary(capsys, tmp_path, quick
     assert "search               : stopped: every object was placed" in printed
     assert data["tower"]["search"] == [
         "stopped: every object was placed",
-        "searched 2 towers, up to 2 objects high; the tallest that stood in its confirmation "
+        "searched 2 towers, up to 2 objects high; the tallest that held in its confirmations "
         "(a nominal build) has 2",
     ]
     assert "stackplan demo: 2 demo stones, planner contact" in printed

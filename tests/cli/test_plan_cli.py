@@ -168,14 +168,15 @@ def test_the_result_says_why_the_search_stopped_and_how_far_it_climbed(box_stack
     )
     assert outcome_lines(searched) == [
         "stopped: the search's budget was spent (expansions=12)",
-        "searched 12 towers, up to 3 objects high; the tallest that stood in its confirmation "
-        "(a nominal build and 9 in 10 of 10 builds with 2 mm, 2 deg placement errors) has 1",
+        "searched 12 towers, up to 3 objects high; the tallest that held in its confirmations "
+        "(a nominal build and 9 in 10 of 20 or more builds with 2 mm, 2 deg placement errors) "
+        "has 1",
     ]
     nominal = _with(
         one, parameters={"confirm_trials": 0}, extra={"search": {"expansions": 1, "deepest": 1}}
     )
     assert outcome_lines(nominal)[1] == (
-        "searched 1 tower, up to 1 object high; the tallest that stood in its confirmation "
+        "searched 1 tower, up to 1 object high; the tallest that held in its confirmations "
         "(a nominal build) has 1"
     )
 
@@ -187,7 +188,7 @@ def test_the_result_line_of_a_plan(box_set, tmp_path, capsys, quick_contact):
     assert lines[0].startswith(f"wrote {tmp_path / 'p.json'}: 1 of 1 object stacked, height ")
     assert lines[1:] == [
         "  stopped: every object was placed",
-        "  searched 1 tower, up to 1 object high; the tallest that stood in its confirmation "
+        "  searched 1 tower, up to 1 object high; the tallest that held in its confirmations "
         "(a nominal build) has 1",
     ]
 

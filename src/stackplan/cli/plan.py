@@ -154,14 +154,14 @@ def outcome_lines(plan: Plan) -> list[str]:
         check = "a nominal build"
         if trials:
             check += (
-                f" and 9 in 10 of {plural(trials, 'build')} with "
+                f" and 9 in 10 of {2 * trials} or more builds with "
                 f"{plan.parameters.get('noise_mm', 0):g} mm, "
                 f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
             )
         lines.append(
             f"searched {plural(int(search['expansions']), 'tower')}, "
             f"up to {plural(int(search['deepest']), 'object')} high; "
-            f"the tallest that stood in its confirmation ({check}) has {plan.count}"
+            f"the tallest that held in its confirmations ({check}) has {plan.count}"
         )
     return lines
 
