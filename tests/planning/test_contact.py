@@ -9,10 +9,8 @@ import trimesh
 
 from stackplan.errors import ParameterError
 from stackplan.physics.build import BuildParams, TowerBuild
-from stackplan.physics.pose import Pose
-from stackplan.planfile import Placement
 from stackplan.planning.api import run_planner
-from stackplan.planning.contact import ContactParams, ContactPlanner, _Node, _Search
+from stackplan.planning.contact import ContactParams, ContactPlanner
 from stackplan.planning.placement import PROUD_M, candidates, shape_of, tower_of
 from stackplan.verify import verify_plan
 
@@ -111,29 +109,6 @@ def test_a_full_tower_that_fails_its_confirmation_sends_the_search_back(box_set,
     # the climb placed every box, but that tower fell: the search goes back and finds another
     assert judged.count == 3
     assert [p.object_id for p in judged.placements] != plain
-
-
-def test_a_tower_holds_only_while_every_tower_under_it_stands_in_its_noisy_builds(box_set):
-    """A lower tower that passed its own confirmation by luck is found out by the noisy
-    builds of the towers on it: they are builds of it too."""
-    boxes = [box_set.get(i) for i in ("box0", "box1", "box2")]
-    steps = [Placement(b.id, Pose.identity(), 0.0, 0.0, 0.0) for b in boxes]
-    node = _Node(list(boxes), steps, None)
-    search = _Search(list(boxes), {}, np.random.default_rng(0), None, [])
-    planner = ContactPlanner(ContactParams(confirm_trials=10))
-    # enough builds already: no physics runs (the poses would not stand)
-    search.nominal[("box0", "box1", "box2")] = True
-    search.tallies = {
-        ("box0",): [30, 0],
-        ("box0", "box1"): [30, 3],
-        ("box0", "box1", "box2"): [10, 0],
-    }
-    assert planner._holds(node, 3, search)  # box1 on box0 fell in 3 of 30: 1 in 10
-    search.tallies[("box0", "box1")] = [30, 4]
-    assert not planner._holds(node, 3, search)
-    search.tallies[("box0", "box1", "box2")] = [10, 2]
-    search.tallies[("box0", "box1")] = [30, 0]
-    assert not planner._holds(node, 3, search)  # 2 falls of 10 is more than 1 in 10
 
 
 def test_the_plan_is_confirmed_again_once_chosen(box_set):

@@ -22,10 +22,10 @@ checked in physics only for the finalists, with a depth-first search over the or
    a tower is one of every tower under it too (the stones below stood until the one that
    fell was released), so each tower's builds are counted over the whole search: a lower
    tower that passed its own confirmation by luck is found out by the builds of the towers
-   on it. The search then goes back to the tower that held (a taller one would stand on one
-   that falls), or one stone down when the whole tower did, and goes on with the next
-   finalist of a stone not yet tried there, until ``expansions`` towers have had their
-   candidates made.
+   on it (:mod:`~stackplan.planning.confirmation`). The search then goes back to the tower
+   that held (a taller one would stand on one that falls), or one stone down when the whole
+   tower did, and goes on with the next finalist of a stone not yet tried there, until
+   ``expansions`` towers have had their candidates made.
 5. **The plan** is the tallest tower that held (the least often fallen of those as tall)
    that still holds on every build the search made, and after ``confirm_trials`` builds more
    of its own: of the many towers confirmed, the one chosen is the likeliest to have passed
@@ -54,10 +54,11 @@ from stackplan import paramcheck
 from stackplan.assets.objectdef import ObjectDef
 from stackplan.errors import ParameterError
 from stackplan.observation import Observation
-from stackplan.physics.build import BuildParams, TowerBuild, placement_errors
+from stackplan.physics.build import BuildParams, TowerBuild
 from stackplan.physics.world import SimParams
 from stackplan.planfile import LayerRecord, Placement, Status
 from stackplan.planning.base import PlanResult, ProgressCallback, ProgressEvent
+from stackplan.planning.confirmation import Confirmations
 from stackplan.planning.placement import (
     CONTACT_TOL_M,
     Candidate,
@@ -270,7 +271,9 @@ class ContactPlanner:
         search = _Search(
             objects=list(objects),
             shapes=shapes,
-            confirm_rng=confirm_rng,
+            confirmations=Confirmations(
+                p.confirm_trials, self.noise, self._standing, confirm_rng, observed=node.count
+            ),
             progress=progress,
             best=list(node.placements),
         )
@@ -280,7 +283,8 @@ class ContactPlanner:
         finally:
             node.close()
         # the observed tower when no tower the search confirmed holds on all its builds
-        best_placements = self._best(search, node) or list(node.placements)
+        by_id = {obj.id: obj for obj in objects}
+        best_placements = search.confirmations.best(by_id) or list(node.placements)
         extra: dict[str, Any] = {
             "search": {
                 "expansions": search.expansions,
@@ -376,93 +380,22 @@ class ContactPlanner:
 
     def _dead_end(self, node: _Node, search: _Search) -> int:
         """``node``'s tower goes no higher: confirm it, dropping its top stones down to a
-        tower that holds (:meth:`_holds`). Returns the count of the tower to go back to: the
-        one that holds (any tower on a taller one would stand on a tower that falls), or one
-        stone down when the whole tower held."""
+        tower that holds (:meth:`Confirmations.holds`). Returns the count of the tower to go
+        back to: the one that holds (any tower on a taller one would stand on a tower that
+        falls), or one stone down when the whole tower held."""
         search.dead_ends += 1
         if search.expansions >= self.params.expansions:
             search.done = True
         count = node.count
-        while count > node.observed and not self._holds(node, count, search):
+        while count > node.observed and not search.confirmations.holds(
+            node.placements[:count], node.objects[:count]
+        ):
             count -= 1
-        if count > node.observed:
-            search.confirmed[_key(node, count)] = node.placements[:count]
         if count > len(search.best):
             search.best = node.placements[:count]
             if count == len(search.objects):
                 search.done = True
         return count if count < node.count else count - 1
-
-    def _holds(self, node: _Node, count: int, search: _Search) -> bool:
-        """Does the tower of ``node``'s first ``count`` objects stand nominally as verify
-        builds it, and do it and every tower under it stand in at least 9 of 10 of their noisy
-        builds so far? Its noisy builds are topped up to ``confirm_trials`` first
-        (:meth:`_confirm`). Every noisy build of a tower is one of each tower under it too, so
-        a lower tower that passed its own confirmation by luck is found out by the builds of
-        the towers on it."""
-        key = _key(node, count)
-        if not self._confirm(node, count, search):
-            return False
-        if key not in search.nominal:
-            search.nominal[key] = self._stands(node.placements[:count], node.objects[:count])
-        return search.nominal[key] and all(
-            self._passes(_key(node, k), search) for k in range(node.observed + 1, count)
-        )
-
-    def _confirm(self, node: _Node, count: int, search: _Search, *, builds: int = 0) -> bool:
-        """Build the tower of ``node``'s first ``count`` objects from the ground up with
-        placement errors (none for the observed objects) until it has ``builds`` (default
-        ``confirm_trials``) noisy builds, stopping once it has fallen in more than one in ten;
-        count each build for it and every tower under it. Whether it stands in 9 of 10 of its
-        builds."""
-        p = self.params
-        key = _key(node, count)
-        wanted = builds or p.confirm_trials
-        made, falls = search.tallies.get(key, (0, 0))
-        if made < wanted and falls <= wanted // 10:
-            placements, objects = node.placements[:count], node.objects[:count]
-            for child in search.confirm_rng.spawn(wanted - made):
-                errors = _observed_exactly(placement_errors(count, self.noise, child), node)
-                stood = self._standing(placements, objects, errors)
-                for k in range(node.observed + 1, count + 1):
-                    tally = search.tallies.setdefault(_key(node, k), [0, 0])
-                    tally[0] += 1
-                    tally[1] += stood < k
-                if search.tallies[key][1] > wanted // 10:
-                    break
-        return self._passes(key, search)
-
-    def _passes(self, key: tuple[str, ...], search: _Search) -> bool:
-        """Has the tower ``key`` at least ``confirm_trials`` noisy builds, with falls in no more
-        than one in ten of them?"""
-        builds, falls = search.tallies.get(key, (0, 0))
-        return builds >= self.params.confirm_trials and falls <= builds // 10
-
-    def _best(self, search: _Search, root: _Node) -> list[Placement]:
-        """The plan: of the towers that held when they were confirmed, and the towers under
-        them, the tallest (the least often fallen of those as tall) that still holds on all the
-        noisy builds the search made, and after ``confirm_trials`` more of its own. Of many
-        towers confirmed, the one chosen is likelier than the others to have passed by luck;
-        the builds made after it was chosen are not. Empty when none holds."""
-        by_id = {obj.id: obj for obj in search.objects}
-        towers: dict[tuple[str, ...], list[Placement]] = {}
-        for key, placements in search.confirmed.items():
-            for count in range(root.observed + 1, len(key) + 1):
-                towers.setdefault(key[:count], placements[:count])
-        ranked = sorted(
-            towers.items(),
-            key=lambda item: (len(item[0]), -_fall_rate(search.tallies.get(item[0]))),
-            reverse=True,
-        )
-        for key, placements in ranked:
-            count = len(key)
-            tower = _Node([by_id[i] for i in key], list(placements), None, root.observed)
-            if not self._holds(tower, count, search):
-                continue
-            self._confirm(tower, count, search, builds=2 * self.params.confirm_trials)
-            if self._holds(tower, count, search):
-                return list(placements)
-        return []
 
     @staticmethod
     def _descend(node: _Node, obj: ObjectDef, placement: Placement):
@@ -499,13 +432,9 @@ class _Search:
 
     objects: list[ObjectDef]
     shapes: dict[str, Shape]
-    confirm_rng: np.random.Generator
+    confirmations: Confirmations
     progress: ProgressCallback | None
     best: list[Placement]  # the tallest tower that held when it was confirmed
-    # per tower (its object ids, bottom first): noisy builds and falls in them
-    tallies: dict[tuple[str, ...], list[int]] = field(default_factory=dict)
-    nominal: dict[tuple[str, ...], bool] = field(default_factory=dict)  # stood nominally
-    confirmed: dict[tuple[str, ...], list[Placement]] = field(default_factory=dict)
     expansions: int = 0
     checks: int = 0
     dead_ends: int = 0
@@ -530,22 +459,6 @@ def _root(objects: Sequence[ObjectDef], observed: Sequence[Observation]) -> _Nod
         Placement(o.object_id, o.pose, 0.0, 0.0, 0.0, {"observed": True}) for o in observed
     ]
     return _Node([by_id[o.object_id] for o in observed], placements, None, observed=len(observed))
-
-
-def _key(node: _Node, count: int) -> tuple[str, ...]:
-    """The tower of ``node``'s first ``count`` objects, by their ids (a tower of the search is
-    one path of it, so its objects name it)."""
-    return tuple(p.object_id for p in node.placements[:count])
-
-
-def _fall_rate(tally: list[int] | None) -> float:
-    """The share of noisy builds in which a tower fell (0 without any)."""
-    return tally[1] / tally[0] if tally and tally[0] else 0.0
-
-
-def _observed_exactly(errors: list, node: _Node) -> list:
-    """``errors`` with none for ``node``'s observed objects (they are where they were seen)."""
-    return [None] * node.observed + errors[node.observed :]
 
 
 def make(*, simulation: SimParams | None = None, **parameters: Any) -> ContactPlanner:
