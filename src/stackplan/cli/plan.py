@@ -20,6 +20,7 @@ from stackplan.cli.common import (
 from stackplan.physics.world import SimParams
 from stackplan.planfile import Plan, Status, save_plan
 from stackplan.planning.api import run_planner, select_objects
+from stackplan.planning.confirmation import plan_builds
 from stackplan.planning.contact import ContactParams
 from stackplan.planning.paper import PaperParams
 from stackplan.planning.progress import TqdmProgress
@@ -154,7 +155,7 @@ def outcome_lines(plan: Plan) -> list[str]:
         check = "a nominal build"
         if trials:
             check += (
-                f" and 9 in 10 of {2 * trials} or more builds with "
+                f" and 9 in 10 of {plan_builds(trials)} or more builds with "
                 f"{plan.parameters.get('noise_mm', 0):g} mm, "
                 f"{plan.parameters.get('noise_deg', 0):g} deg placement errors"
             )

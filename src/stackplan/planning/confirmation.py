@@ -27,6 +27,13 @@ from stackplan.assets.objectdef import ObjectDef
 from stackplan.physics.build import BuildParams, placement_errors
 from stackplan.planfile import Placement
 
+
+def plan_builds(trials: int) -> int:
+    """The noisy builds the plan stands in (9 in 10 of them) with ``trials`` a confirmation:
+    its own confirmation and as many again once chosen (:meth:`Confirmations.best`)."""
+    return 2 * trials
+
+
 #: ``standing(placements, objects, errors)``: how many of the tower's objects, from the bottom,
 #: stood when it was built from the ground up, nominally (``errors`` None) or with ``errors``.
 Standing = Callable[[Sequence[Placement], Sequence[ObjectDef], Sequence[Any] | None], int]
@@ -59,6 +66,11 @@ class Confirmations:
     tallies: dict[tuple[str, ...], Tally] = field(default_factory=dict)
     nominal: dict[tuple[str, ...], bool] = field(default_factory=dict)  # stood nominally
     held: dict[tuple[str, ...], list[Placement]] = field(default_factory=dict)
+
+    @property
+    def tallest(self) -> int:
+        """Objects in the tallest tower that has held so far (the observed ones when none)."""
+        return max((len(key) for key in self.held), default=self.observed)
 
     def holds(self, placements: Sequence[Placement], objects: Sequence[ObjectDef]) -> bool:
         """Does the tower stand nominally, and do it and every tower under it stand in at least
@@ -122,7 +134,7 @@ class Confirmations:
             stones = [objects[i] for i in key]
             if not self.holds(placements, stones):
                 continue
-            self.confirm(placements, stones, builds=2 * self.trials)
+            self.confirm(placements, stones, builds=plan_builds(self.trials))
             if self.holds(placements, stones):
                 return list(placements)
         return []
@@ -132,4 +144,4 @@ def _key(placements: Sequence[Placement]) -> tuple[str, ...]:
     return tuple(p.object_id for p in placements)
 
 
-__all__ = ["Confirmations", "Tally"]
+__all__ = ["Confirmations", "Tally", "plan_builds"]

@@ -275,7 +275,6 @@ class ContactPlanner:
                 p.confirm_trials, self.noise, self._standing, confirm_rng, observed=node.count
             ),
             progress=progress,
-            best=list(node.placements),
         )
         node.build = self._build(node)
         try:
@@ -349,7 +348,7 @@ class ContactPlanner:
                         candidates_tried=search.expansions,
                         candidates_total=p.expansions,
                         best_cost=None,
-                        placed=len(search.best),
+                        placed=search.confirmations.tallest,
                     )
                 )
             if placement is None:
@@ -391,10 +390,8 @@ class ContactPlanner:
             node.placements[:count], node.objects[:count]
         ):
             count -= 1
-        if count > len(search.best):
-            search.best = node.placements[:count]
-            if count == len(search.objects):
-                search.done = True
+        if count == len(search.objects):
+            search.done = True
         return count if count < node.count else count - 1
 
     @staticmethod
@@ -434,7 +431,6 @@ class _Search:
     shapes: dict[str, Shape]
     confirmations: Confirmations
     progress: ProgressCallback | None
-    best: list[Placement]  # the tallest tower that held when it was confirmed
     expansions: int = 0
     checks: int = 0
     dead_ends: int = 0
