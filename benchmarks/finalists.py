@@ -6,10 +6,12 @@
 On the first ``--base`` stones of a saved ``contact`` plan (as they rest in a nominal build),
 the candidates of the next layer are made as the planner makes them, over the plan's objects
 not yet placed and with the plan's parameters, and the first ``--finalists`` of them in rank
-order that pass the friction screen are built nominally as the planner checks them. Each one
+order that pass the friction screen, ranked again by their rocking barrier as the planner ranks
+them, are built nominally as the planner checks them. Each one
 that stands is then built from the ground up, with the base, in ``--trials`` builds with fresh
 placement errors. One Markdown table is printed, in rank order, with each finalist's standing
-rate and the statics numbers its rank comes from. A rank that put the robust ones first would
+rate, its rocking barrier (the least rise of a centre of mass, its rank) and its statics
+numbers. A rank that put the robust ones first would
 place them; how far down they are is what a better rank would gain.
 """
 
@@ -29,7 +31,12 @@ from stackplan.planfile import (
     resolve_plan_objects,
 )
 from stackplan.planning.contact import ContactParams, ContactPlanner, _Node
-from stackplan.planning.placement import candidates, holds_by_friction, shape_of
+from stackplan.planning.placement import (
+    RANKED_PER_FINALIST,
+    candidates,
+    rocking_ranked,
+    shape_of,
+)
 
 
 def main() -> None:
@@ -80,12 +87,13 @@ def measure(args: argparse.Namespace) -> None:
     remaining = [shapes[i] for i in considered if i not in placed]
     found, _ = candidates(remaining, tower, per_orientation=params.per_orientation)
     print(
-        "| rank | object | standing rate | score (mm) | margin (mm) | own margin (mm) "
-        "| future margin (mm) | support (cm^2) | tilt (deg) |"
+        "| rank | object | standing rate | rocking barrier (mm) | score (mm) | margin (mm) "
+        "| own margin (mm) | future margin (mm) | support (cm^2) | tilt (deg) |"
     )
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     rates = []
-    finalists = [c for c in found if holds_by_friction(c)][: args.finalists]
+    count = RANKED_PER_FINALIST * params.finalists
+    finalists = rocking_ranked(found, shapes, tower, count)[: args.finalists]
     for rank, candidate in enumerate(finalists, start=1):
         released = Placement(candidate.obj.id, candidate.pose, 0.0, 0.0, 0.0, {})
         rested = planner._try(node.build, released, candidate.obj)
@@ -105,7 +113,8 @@ def measure(args: argparse.Namespace) -> None:
             rate = f"{stood}/{args.trials}"
         e = candidate.extra
         print(
-            f"| {rank} | {candidate.obj.id} | {rate} | {candidate.score * 1e3:.1f} "
+            f"| {rank} | {candidate.obj.id} | {rate} | {e['rise_mm']:.2f} "
+            f"| {candidate.score * 1e3:.1f} "
             f"| {candidate.margin_m * 1e3:.1f} | {e['own_margin_mm']:.1f} "
             f"| {e['future_margin_mm']:.1f} "
             f"| {candidate.support_area_m2 * 1e4:.1f} | {e['tilt_deg']:.1f} |"

@@ -8,10 +8,17 @@ import pytest
 import trimesh
 
 from stackplan.errors import ParameterError
+from stackplan.geometry import heightmap
 from stackplan.physics.build import BuildParams, TowerBuild
 from stackplan.planning.api import run_planner
 from stackplan.planning.contact import ContactParams, ContactPlanner
-from stackplan.planning.placement import PROUD_M, candidates, shape_of, tower_of
+from stackplan.planning.placement import (
+    PROUD_M,
+    candidates,
+    rocking_rise,
+    shape_of,
+    tower_of,
+)
 from stackplan.verify import verify_plan
 
 
@@ -182,3 +189,28 @@ def test_the_search_builds_its_checks_with_the_judge_it_is_given(box_set, quick_
     assert [p.object_id for p in judged.placements] == [
         p.object_id for p in plain.placements if p.object_id != refused
     ]
+
+
+def _resting(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points of ``mesh`` resting on the ground and its centre of mass (over the
+    origin)."""
+    points = heightmap.surface_points(mesh, spacing_m=0.0015) - mesh.center_mass
+    com = np.array([0.0, 0.0, -points[:, 2].min()])
+    return points + com, com
+
+
+@pytest.mark.parametrize(
+    ("mesh", "low", "high"),
+    [
+        # a box on its face lifts its centre of mass over an edge: a sin t - h (1 - cos t)
+        (trimesh.creation.box([0.2, 0.2, 0.1]), 0.0145, 0.0155),
+        # a ball rolls with no barrier
+        (trimesh.creation.icosphere(subdivisions=4, radius=0.05), -0.0003, 0.0003),
+        # a slender post barely has one: 0.01 sin t - 0.1 (1 - cos t)
+        (trimesh.creation.box([0.02, 0.02, 0.2]), 0.0001, 0.0006),
+    ],
+    ids=["box", "ball", "post"],
+)
+def test_the_rocking_test_measures_the_barrier_to_roll_over(mesh, low, high):
+    points, com = _resting(mesh)
+    assert low <= rocking_rise(points, com, com, None) <= high

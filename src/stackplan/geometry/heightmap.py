@@ -72,6 +72,15 @@ class HeightMap:
         t = np.where(np.isfinite(self.z), self.z, 0.0)
         return np.pad(t, PAD, constant_values=0.0)
 
+    def heights_at(self, xy: np.ndarray) -> np.ndarray:
+        """(n,) the height of the cell under each world point ``xy`` (n, 2); empty cells and
+        the ground around the map (``PAD`` cells) at 0."""
+        idx = np.floor((np.asarray(xy) - self.origin_xy) / self.cell_m).astype(np.int64) + PAD
+        padded = self._padded
+        idx[:, 0] = idx[:, 0].clip(0, padded.shape[0] - 1)
+        idx[:, 1] = idx[:, 1].clip(0, padded.shape[1] - 1)
+        return padded[idx[:, 0], idx[:, 1]]
+
     @functools.cached_property
     def gradient(self) -> tuple[np.ndarray, np.ndarray]:
         """Slopes dz/dx and dz/dy per cell (empty cells at the ground)."""

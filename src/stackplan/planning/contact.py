@@ -8,12 +8,19 @@ checked in physics only for the finalists, with a depth-first search over the or
    tilt and screened by statics (centre of mass inside the contact polygon of its own contacts
    and of every interface below, forces inside the friction cones).
 2. **Ranking**: the statics margin, the least of the candidate's own, of every interface below
-   and of the margin the centre of the flat top it leaves would give the stones to come.
-3. **Physics for finalists**: down that ranking, up to ``finalists`` candidates whose contact
-   forces fit inside the friction cones (for the stone and for every stone below under the
-   added load) are built into the tower as ``stackplan verify`` builds one (every object
-   dynamic, released at its target and left to settle). One that stands is placed: the pose
-   it came to rest at becomes its target.
+   and of the margin the centre of the flat top it leaves would give the stones to come. The
+   first ``3 * finalists`` of them whose contact forces fit inside the friction cones (for the
+   stone and for every stone below under the added load) are ranked again by their rocking
+   barrier, highest first: how far the centre of mass must rise for the stone to tilt 9
+   degrees about it, or for any stone below, with all it then carries, to tilt as far about
+   its contacts (:func:`~stackplan.planning.placement.rises`). A stone on a rounded contact
+   passes the statics screen but rolls away under a placement error of a degree or two; on
+   the real stones that barrier tells the candidates that stand under placement errors from
+   those that do not, where the statics margin does not.
+3. **Physics for finalists**: down that ranking, up to ``finalists`` candidates are built into
+   the tower as ``stackplan verify`` builds one (every object dynamic, released at its target
+   and left to settle). One that stands is placed: the pose it came to rest at becomes its
+   target.
 4. **A depth-first search over the order**: the search climbs with the first finalist that
    stands. Where no finalist stands (a dead end), the tower is **confirmed**: built as verify
    builds it (full times) and ``confirm_trials`` times from the ground up with placement
@@ -61,11 +68,12 @@ from stackplan.planning.base import PlanResult, ProgressCallback, ProgressEvent
 from stackplan.planning.confirmation import Confirmations
 from stackplan.planning.placement import (
     CONTACT_TOL_M,
+    RANKED_PER_FINALIST,
     Candidate,
     Shape,
     Tower,
     candidates,
-    holds_by_friction,
+    rocking_ranked,
     shape_of,
     tower_of,
 )
@@ -323,20 +331,18 @@ class ContactPlanner:
         search.trace.append(None)
         placed = {o.id for o in node.objects}
         remaining = [search.shapes[o.id] for o in search.objects if o.id not in placed]
-        found, touches = candidates(
-            remaining,
-            self._tower(node, search.shapes),
-            per_orientation=p.per_orientation,
-        )
+        tower = self._tower(node, search.shapes)
+        found, touches = candidates(remaining, tower, per_orientation=p.per_orientation)
+        finalists = rocking_ranked(found, search.shapes, tower, RANKED_PER_FINALIST * p.finalists)
         chosen: Candidate | None = None
         checks = passed = 0
         back = count - 1
         above = 0.0  # seconds spent on the towers above this one
         explored: set[str] = set()  # the stones whose towers on this one have been searched
-        for candidate in found:
+        for candidate in finalists:
             if checks >= p.finalists or search.done:
                 break
-            if candidate.obj.id in explored or not holds_by_friction(candidate):
+            if candidate.obj.id in explored:
                 continue
             checks += 1
             search.checks += 1

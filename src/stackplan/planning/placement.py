@@ -8,7 +8,9 @@ tilt about its centre of mass (:func:`stackplan.planning.statics.rest`) and scre
 statics: the centre of mass must lie inside the new contact polygon, the contact forces inside
 the friction cones, and the centre of mass of everything above each interface below inside
 that interface's contacts, all with a margin. What passes is ranked by that margin and by the
-margin the centre of the flat top it leaves would give the stones to come.
+margin the centre of the flat top it leaves would give the stones to come; the best of those
+are ranked again by their rocking barrier (:func:`rocking_ranked`): how far a centre of mass
+must rise for a stone to tilt over by a few degrees, which a placement error does.
 
 No physics runs here: thousands of candidates a layer cost about what a few physics drops do.
 """
@@ -57,6 +59,17 @@ OFFSET_STEP = 2
 #: Share of the weight that friction must carry with margin: the cone's coefficient is the
 #: contact's (the product of the two objects') times this.
 FRICTION_SAFETY = 0.8
+#: The rocking barrier (:func:`rocking_rise`) tilts a stone this far, in this many directions:
+#: a little less than the judge's ``rotation_deg`` (10), past which a stone has tipped.
+ROCK_TILT_RAD = np.radians(9.0)
+ROCK_DIRECTIONS = 8
+#: The points of a stone's underside the rocking barrier lowers: those this close to its
+#: lowest, at most ``BOTTOM_POINTS`` of them (a height map's cell holds several).
+BOTTOM_BAND_M = 0.03
+BOTTOM_POINTS = 3000
+#: The finalists are the first ``RANKED_PER_FINALIST`` times ``finalists`` candidates by statics
+#: margin, ranked again by their rocking barrier.
+RANKED_PER_FINALIST = 3
 
 
 @dataclass(frozen=True)
@@ -105,6 +118,9 @@ class Tower:
     top_region: np.ndarray  # (k, 2) world x, y where the next centre of mass may go
     interfaces: tuple[Interface, ...]
     friction: float  # the top object's friction coefficient
+    # per stone: the terrain it rests on (None: the ground) and its underside points (world)
+    levels: tuple[HeightMap | None, ...] = ()
+    bottoms: tuple[np.ndarray, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -189,8 +205,19 @@ def tower_of(
     lo = np.floor((every[:, :2].min(axis=0) - reach) / CELL_M) * CELL_M
     hi = every[:, :2].max(axis=0) + reach
     shape = tuple(int(v) for v in np.floor((hi - lo) / CELL_M) + 1)
-    terrain = heightmap.rasterize(every, cell_m=CELL_M, upward=True, origin_xy=lo, shape=shape)
-    terrain = HeightMap(terrain.origin_xy, terrain.cell_m, terrain.z + PROUD_M)
+
+    def terrain_of(clouds: Sequence[np.ndarray]) -> HeightMap:
+        top = heightmap.rasterize(
+            np.vstack(clouds), cell_m=CELL_M, upward=True, origin_xy=lo, shape=shape
+        )
+        return HeightMap(top.origin_xy, top.cell_m, top.z + PROUD_M)
+
+    terrain = terrain_of(clouds)
+    levels = (None, *(terrain_of(clouds[:k]) for k in range(1, len(clouds))))
+    bottoms = tuple(
+        _bottom(pose.transform_points(shapes[o.id].coarse))
+        for o, pose in zip(objects, poses, strict=True)
+    )
     top = clouds[-1]
     upper = top[top[:, 2] >= top[:, 2].max() - 0.02]
     region = convex_hull_2d(upper[:, :2])
@@ -208,7 +235,14 @@ def tower_of(
                 moment_above=(masses[k:, None] * coms[k:]).sum(axis=0),
             )
         )
-    return Tower(terrain, region, tuple(interfaces), float(objects[-1].friction))
+    return Tower(terrain, region, tuple(interfaces), float(objects[-1].friction), levels, bottoms)
+
+
+def _bottom(points: np.ndarray) -> np.ndarray:
+    """The points (n, 3) within ``BOTTOM_BAND_M`` of the lowest (those that can touch below),
+    at most ``BOTTOM_POINTS`` of them."""
+    low = points[points[:, 2] <= points[:, 2].min() + BOTTOM_BAND_M]
+    return low[:: max(1, len(low) // BOTTOM_POINTS)]
 
 
 def _offsets(tower: Tower, under: HeightMap) -> np.ndarray:
@@ -394,6 +428,77 @@ def holds_by_friction(candidate: Candidate) -> bool:
         )
         for interface, com in candidate.loads
     )
+
+
+def rocking_rise(
+    points: np.ndarray,
+    com: np.ndarray,
+    pivot: np.ndarray,
+    terrain: HeightMap | None,
+    *,
+    tilt_rad: float = ROCK_TILT_RAD,
+    directions: int = ROCK_DIRECTIONS,
+) -> float:
+    """The least that the centre of mass ``com`` (3,) of a rigid body rises (m) when the body is
+    tilted by ``tilt_rad`` about a horizontal axis through ``pivot`` (3,), in any of
+    ``directions`` directions, and then lowered (or raised) until its underside ``points``
+    (n, 3, world, at rest) touch ``terrain`` (None: the ground) again as they do at rest.
+
+    On a plane this is the potential energy barrier (per weight) of rolling the body over by
+    ``tilt_rad``: a box on a face must lift its centre of mass over an edge, a stone on a
+    rounded contact rolls on with almost none. A placement error tilts a stone by a few
+    degrees; one with no barrier rolls away from where it was planned."""
+
+    def clearance(p: np.ndarray) -> np.ndarray:
+        below = 0.0 if terrain is None else terrain.heights_at(p[..., :2].reshape(-1, 2))
+        return (p[..., 2].reshape(-1) - below).reshape(p.shape[:-1]).min(axis=-1)
+
+    angles = 2 * np.pi * np.arange(directions) / directions
+    axes = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(directions)])
+    turns = Rotation.from_rotvec(axes * tilt_rad).as_matrix()  # (d, 3, 3)
+    tilted = pivot + (points - pivot) @ turns.transpose(0, 2, 1)  # (d, n, 3)
+    coms = pivot + turns @ (com - pivot)
+    # lowered by the clearance it gained (raised when it would penetrate)
+    rises = coms[:, 2] - com[2] - (clearance(tilted) - clearance(points[None])[0])
+    return float(rises.min())
+
+
+def rises(candidate: Candidate, shape: Shape, tower: Tower) -> list[float]:
+    """The rocking barriers (:func:`rocking_rise`, m) of every stone of the tower once the
+    candidate is on it, bottom first, the candidate's last.
+
+    The candidate is tilted about its centre of mass, as a placement error tilts it; each
+    stone below, with everything it then carries as one body, about the centre of its
+    contacts, under that body's centre of mass."""
+    pose = candidate.pose
+    mass = shape.obj.mass_kg
+    out = []
+    for k, interface in enumerate(tower.interfaces):
+        com = (interface.moment_above + mass * pose.position) / (interface.mass_above_kg + mass)
+        bottom = tower.bottoms[k]
+        height = interface.contacts[:, 2].mean() if len(interface.contacts) else bottom[:, 2].min()
+        pivot = np.array([com[0], com[1], height])
+        out.append(rocking_rise(bottom, com, pivot, tower.levels[k]))
+    own = _bottom(pose.transform_points(shape.coarse))
+    out.append(rocking_rise(own, pose.position, pose.position, tower.terrain))
+    return out
+
+
+def rocking_ranked(
+    found: Sequence[Candidate], shapes: dict[str, Shape], tower: Tower, count: int
+) -> list[Candidate]:
+    """The first ``count`` of ``found`` (ranked by statics margin) that hold by friction
+    (:func:`holds_by_friction`), ranked again by the least of their :func:`rises` (kept in
+    their ``extra["rise_mm"]``), the highest barrier first."""
+    ranked = []
+    for candidate in found:
+        if len(ranked) >= count:
+            break
+        if holds_by_friction(candidate):
+            rise = min(rises(candidate, shapes[candidate.obj.id], tower))
+            candidate.extra["rise_mm"] = rise * 1000.0
+            ranked.append(candidate)
+    return sorted(ranked, key=lambda c: -c.extra["rise_mm"])
 
 
 def candidates(
