@@ -102,11 +102,12 @@ def measure(args: argparse.Namespace) -> None:
             steps = [*base, Placement(candidate.obj.id, rested, 0.0, 0.0, 0.0, {})]
             built = [objects[step.object_id] for step in steps]
             stood = sum(
-                planner._stands(
+                planner._standing(
                     steps,
                     built,
                     placement_errors(len(steps), planner.noise, np.random.default_rng(trial)),
                 )
+                == len(steps)
                 for trial in range(args.trials)
             )
             rates.append(stood / args.trials)

@@ -244,15 +244,6 @@ class ContactPlanner:
                     return index
             return len(placements) if build.hold() and build.stands() else len(placements) - 1
 
-    def _stands(
-        self,
-        placements: Sequence[Placement],
-        objects: Sequence[ObjectDef],
-        errors: Sequence[tuple[np.ndarray, Any]] | None = None,
-    ) -> bool:
-        """Does the whole tower stand when built from the ground up (see :meth:`_standing`)?"""
-        return self._standing(placements, objects, errors) == len(placements)
-
     # ------------------------------------------------------------------ search
 
     def plan(

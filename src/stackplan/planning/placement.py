@@ -109,6 +109,12 @@ class Interface:
         """Counter-clockwise convex hull of the contacts, x, y."""
         return convex_hull_2d(self.contacts_xy) if len(self.contacts) else np.zeros((0, 2))
 
+    def carried_com(self, mass_kg: float, com: np.ndarray) -> np.ndarray:
+        """The centre of mass of what this interface carries once an object of ``mass_kg``
+        rests on the tower with its centre of mass at ``com`` ((..., 2) x, y or (..., 3))."""
+        com = np.asarray(com)
+        return (self.moment_above[: com.shape[-1]] + mass_kg * com) / (self.mass_above_kg + mass_kg)
+
 
 @dataclass(frozen=True)
 class Tower:
@@ -283,9 +289,7 @@ def _interface_margins(tower: Tower, mass_kg: float, com_xy: np.ndarray) -> np.n
     carries once an object of ``mass_kg`` rests with its centre of mass at each of ``com_xy``."""
     least = np.full(len(com_xy), np.inf)
     for interface in tower.interfaces:
-        above = (interface.moment_above[:2][None] + mass_kg * com_xy) / (
-            interface.mass_above_kg + mass_kg
-        )
+        above = interface.carried_com(mass_kg, com_xy)
         least = np.minimum(least, _line_margins(above, interface.polygon))
     return least
 
@@ -375,8 +379,7 @@ def _screened(
         grip = (points, _normals(tower.terrain, cells), friction * FRICTION_SAFETY)
     mass = shape.obj.mass_kg
     for interface in tower.interfaces:
-        com_above = (interface.moment_above[:2] + mass * com_xy) / (interface.mass_above_kg + mass)
-        margins.append(signed_margin(com_above, interface.polygon))
+        margins.append(signed_margin(interface.carried_com(mass, com_xy), interface.polygon))
     margin = float(min(margins))
     if margin < MIN_MARGIN_M:
         return None
@@ -397,10 +400,7 @@ def _screened(
         support_area_m2=area,
         grip=grip,
         loads=tuple(
-            (
-                interface,
-                (interface.moment_above + mass * pose.position) / (interface.mass_above_kg + mass),
-            )
+            (interface, interface.carried_com(mass, pose.position))
             for interface in tower.interfaces[1:]
         ),
         extra={
@@ -474,7 +474,7 @@ def rises(candidate: Candidate, shape: Shape, tower: Tower) -> list[float]:
     mass = shape.obj.mass_kg
     out = []
     for k, interface in enumerate(tower.interfaces):
-        com = (interface.moment_above + mass * pose.position) / (interface.mass_above_kg + mass)
+        com = interface.carried_com(mass, pose.position)
         bottom = tower.bottoms[k]
         height = interface.contacts[:, 2].mean() if len(interface.contacts) else bottom[:, 2].min()
         pivot = np.array([com[0], com[1], height])
