@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from threadpoolctl import threadpool_info
 
 from stackplan.errors import ParameterError
 from stackplan.geometry import heightmap
@@ -142,6 +143,21 @@ def test_the_plan_is_confirmed_again_once_chosen(box_set):
     judged = ContactPlanner(params, builder=LuckyTop).plan(boxes, rng=np.random.default_rng(0))
     assert LuckyTop.builds > 10
     assert [p.object_id for p in judged.placements] == [p.object_id for p in plain.placements][:2]
+
+
+def test_a_plan_runs_its_linear_algebra_on_one_thread(box_set, quick_contact):
+    """numpy's BLAS threads bring a plan no speed and crowd the cores of a sweep: a planner
+    runs with one, and the caller's setting is back afterwards."""
+    before = [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+    seen = []
+
+    def progress(event):
+        seen.extend(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
+
+    run_planner(box_set, planner="contact", parameters=quick_contact, seed=0, progress=progress)
+    assert seen and set(seen) == {1}
+    after = [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+    assert after == before
 
 
 def test_the_expansions_budget_ends_the_search(box_set, quick_contact):

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from stackplan.assets.objectdef import ObjectDef, ObjectSet
 from stackplan.errors import ParameterError
@@ -25,6 +26,11 @@ from stackplan.planning.registry import DEFAULT_PLANNER, make_planner
 from stackplan.planning.stack import tower_height_m
 
 log = logging.getLogger(__name__)
+
+#: BLAS threads a plan runs with. Its matrix products are small (3 x 3 rotations of 10^5
+#: surface points): on 10 real stones a second thread took the same wall time and 40 % more
+#: CPU, and planners running side by side in a sweep (one per core) oversubscribed the cores.
+BLAS_THREADS = 1
 
 
 def select_objects(
@@ -117,12 +123,13 @@ def run_planner(
         )
     strategy = make_planner(planner, parameters, simulation=simulation)
     log.info("planning with %s over %d objects (seed %d)", planner, len(objects), seed)
-    if observed:
-        result: PlanResult = strategy.plan(
-            objects, rng=plan_rng, progress=progress, observed=observed
-        )
-    else:
-        result = strategy.plan(objects, rng=plan_rng, progress=progress)
+    with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+        if observed:
+            result: PlanResult = strategy.plan(
+                objects, rng=plan_rng, progress=progress, observed=observed
+            )
+        else:
+            result = strategy.plan(objects, rng=plan_rng, progress=progress)
     by_id = {obj.id: obj for obj in objects}
     placed = [by_id[p.object_id] for p in result.placements]
     height = tower_height_m(placed, [p.pose for p in result.placements])
