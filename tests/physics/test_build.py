@@ -61,6 +61,38 @@ def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
     assert not build_stands(hanging.placements, boxes[:3], params, sim, rest_speed_mm_s=1.0)
 
 
+def test_a_build_that_moves_on_at_rest_stops_settling_a_stone_that_has_fallen(
+    box_set, box_stack_plan, monkeypatch
+):
+    """A box released far over the edge of the one below tumbles off: the screen stops its
+    settling time once it is three times past the judge's limits, and judges it fallen, as the
+    full time does."""
+    from stackplan.physics.world import World
+
+    boxes = list(box_set)
+    hanging = box_stack_plan([0.0, 0.09])
+    params, sim = BuildParams(), SimParams()
+    steps = []
+    real_step = World.step
+
+    def counted(self, n=1):
+        steps.append(n)
+        real_step(self, n)
+
+    monkeypatch.setattr(World, "step", counted)
+    verdicts = []
+    for rest_speed_mm_s in (0.0, 1.0):
+        steps.clear()
+        with TowerBuild(params, sim, rest_speed_mm_s=rest_speed_mm_s) as build:
+            assert build.place(hanging.placements[0], boxes[0])
+            steps.clear()
+            assert not build.place(hanging.placements[1], boxes[1])
+            verdicts.append([m.failure is not None for m in build.result().motions])
+        taken = sum(steps)
+    assert verdicts == [[False, True], [False, True]]
+    assert taken < 0.5 * build.settle_steps, taken
+
+
 def test_a_rewound_build_is_the_build_it_was_marked_at(box_set, box_stack_plan):
     boxes = list(box_set)
     plan = box_stack_plan([0.0, 0.0, 0.07])  # the third box hangs off and falls

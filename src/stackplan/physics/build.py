@@ -197,6 +197,10 @@ class BuildResult:
 #: a settling time (or the hold) once everything has been at rest for ``REST_WINDOW_S``.
 REST_CHUNK_S = 0.05
 REST_WINDOW_S = 0.25
+#: Such a build also ends a settling time once an object is this many times past the judge's
+#: limits (``displacement_mm``, ``rotation_deg``): a stone 30 mm from its target or turned 30
+#: degrees has fallen, and simulating it tumbling on for the rest of the second tells nothing.
+FALLEN_FACTOR = 3.0
 
 
 def _speed_mm_s(world: World, body: Body) -> float:
@@ -435,8 +439,9 @@ class TowerBuild(MeasuredBuild):
     ``nominal`` marks a build without placement errors (its releases too deep in the tower
     fail as ``"inside"``). A positive ``rest_speed_mm_s`` ends each settling time and the hold
     early, once every object's instantaneous speed has been below that for
-    :data:`REST_WINDOW_S` (a planner's screen; the judge always runs the full times); the speeds
-    that say "moving" are then measured over that calm stretch.
+    :data:`REST_WINDOW_S`, or once an object has fallen far past the judge's limits
+    (:data:`FALLEN_FACTOR`) (a planner's screen; the judge always runs the full times); the
+    speeds that say "moving" are then measured over that calm stretch.
     """
 
     def __init__(
@@ -499,11 +504,23 @@ class TowerBuild(MeasuredBuild):
                 start, poses = ends[-1 - needed]
                 self.speed_window = (poses, (done - start) * time_step_s)
                 return
+            if self._fallen(ends[-1][1]):
+                break
         start, poses = ends[0]
         for end in ends:
             if end[0] <= done - window:
                 start, poses = end
         self.speed_window = (poses, (done - start) * time_step_s)
+
+    def _fallen(self, poses: Sequence[Pose]) -> bool:
+        """Is some object :data:`FALLEN_FACTOR` times past the judge's limits?"""
+        far_mm = FALLEN_FACTOR * self.params.displacement_mm
+        far_deg = FALLEN_FACTOR * self.params.rotation_deg
+        return any(
+            np.linalg.norm(pose.position - target.position) * 1000.0 > far_mm
+            or rotation_deg(pose.rotation, target.rotation) > far_deg
+            for pose, target in zip(poses, self.targets, strict=True)
+        )
 
     def _release(self, obj: ObjectDef, target: Pose) -> float:
         body = self.world.add(obj, definition=self.params.definition, pose=target)
