@@ -4,7 +4,21 @@ import numpy as np
 import pytest
 
 from stackplan.physics.build import BuildParams, TowerBuild, build_stands, placement_errors
-from stackplan.physics.world import SimParams
+from stackplan.physics.world import SimParams, World
+
+
+@pytest.fixture
+def steps(monkeypatch) -> list[int]:
+    """The steps every world simulates from now on, one entry per call."""
+    counted: list[int] = []
+    real_step = World.step
+
+    def step(self, n=1):
+        counted.append(n)
+        real_step(self, n)
+
+    monkeypatch.setattr(World, "step", step)
+    return counted
 
 
 def test_a_rewind_restores_the_speeds_measured_at_the_mark(box_set, box_stack_plan):
@@ -35,24 +49,14 @@ def test_build_stands_judges_partial_towers_like_verify(box_set, box_stack_plan)
 
 
 def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
-    box_set, box_stack_plan, monkeypatch
+    box_set, box_stack_plan, steps
 ):
     """The noisy screen's rest exit: a standing tower is judged standing in fewer steps, and
     a tower that falls is still judged fallen."""
-    from stackplan.physics.world import World
-
     boxes = list(box_set)
     centred = box_stack_plan([0.0, 0.0, 0.0])
     hanging = box_stack_plan([0.0, 0.0, 0.07])
     params, sim = BuildParams(), SimParams()
-    steps = []
-    real_step = World.step
-
-    def counted(self, n=1):
-        steps.append(n)
-        real_step(self, n)
-
-    monkeypatch.setattr(World, "step", counted)
     assert build_stands(centred.placements, boxes[:3], params, sim)
     full = sum(steps)
     steps.clear()
@@ -62,24 +66,14 @@ def test_a_build_that_moves_on_at_rest_is_shorter_and_still_sees_a_fall(
 
 
 def test_a_build_that_moves_on_at_rest_stops_settling_a_stone_that_has_fallen(
-    box_set, box_stack_plan, monkeypatch
+    box_set, box_stack_plan, steps
 ):
     """A box released far over the edge of the one below tumbles off: the screen stops its
     settling time once it is three times past the judge's limits, and judges it fallen, as the
     full time does."""
-    from stackplan.physics.world import World
-
     boxes = list(box_set)
     hanging = box_stack_plan([0.0, 0.09])
     params, sim = BuildParams(), SimParams()
-    steps = []
-    real_step = World.step
-
-    def counted(self, n=1):
-        steps.append(n)
-        real_step(self, n)
-
-    monkeypatch.setattr(World, "step", counted)
     verdicts = []
     for rest_speed_mm_s in (0.0, 1.0):
         steps.clear()
