@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 from stackplan.errors import StackplanError
 from stackplan.physics.build import TowerBuild
-from stackplan.planfile import Plan, load_plan, load_plan_object_set
+from stackplan.planfile import Plan, load_plan, load_plan_object_set, resolve_plan_objects
 from stackplan.planning import contact
 from stackplan.planning.api import run_planner
 from stackplan.planning.confirmation import Confirmations
@@ -63,12 +63,14 @@ def _timed(f: Callable, seconds: dict[str, float], label: str) -> Callable:
 
 def measure(path: str) -> tuple[float, dict[str, float], bool]:
     """The plan's total seconds, the seconds of each phase, and whether the plan came out the
-    same; StackplanError on a plan that is not a ``contact`` plan."""
+    same; StackplanError on a plan that is not a ``contact`` plan, or whose objects are missing
+    or changed since it was made."""
     plan: Plan = load_plan(path)
     if plan.planner != "contact":
         raise StackplanError(f"{path}: a {plan.planner!r} plan; this needs a contact plan")
     considered = plan.extra.get("objects_considered") or [p.object_id for p in plan.placements]
     object_set = load_plan_object_set(plan, source=path)
+    resolve_plan_objects(plan, object_set, source=path, ids=considered)  # none changed since
     seconds: dict[str, float] = defaultdict(float)
     originals = [(owner, name, getattr(owner, name)) for _, owner, name in PHASES]
     for label, owner, name in PHASES:
