@@ -76,7 +76,6 @@ def test_a_build_that_moves_on_at_rest_stops_settling_a_stone_that_has_fallen(
     params, sim = BuildParams(), SimParams()
     verdicts = []
     for rest_speed_mm_s in (0.0, 1.0):
-        steps.clear()
         with TowerBuild(params, sim, rest_speed_mm_s=rest_speed_mm_s) as build:
             assert build.place(hanging.placements[0], boxes[0])
             steps.clear()
