@@ -62,6 +62,15 @@ class HeightMap:
         ys = self.origin_xy[1] + (np.arange(ny) + 0.5) * self.cell_m
         return xs, ys
 
+    @functools.cached_property
+    def centre_grid(self) -> np.ndarray:
+        """(nx * ny, 2) x, y of every cell centre, cell (i, j) at row ``i * ny + j``
+        (read-only)."""
+        xs, ys = self.centres()
+        grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+        grid.setflags(write=False)
+        return grid
+
     def occupied(self) -> np.ndarray:
         """(nx, ny) bool: cells with a surface."""
         return np.isfinite(self.z)

@@ -128,6 +128,25 @@ class Tower:
     levels: tuple[HeightMap | None, ...] = ()
     bottoms: tuple[np.ndarray, ...] = ()
 
+    @functools.cached_property
+    def lattice(self) -> np.ndarray:
+        """(k, 2) world x, y on a lattice of ``OFFSET_STEP`` cells inside the top region: where
+        the candidates' centres of mass are tried (the region's centre when none is inside)."""
+        region = self.top_region
+        lo, hi = region.min(axis=0), region.max(axis=0)
+        step = OFFSET_STEP * CELL_M
+        xs = np.arange(lo[0], hi[0] + 1e-9, step)
+        ys = np.arange(lo[1], hi[1] + 1e-9, step)
+        grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+        if len(region) >= 3:
+            edges = np.roll(region, -1, axis=0) - region
+            rel = grid[:, None, :] - region[None]
+            cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+            grid = grid[np.all(cross >= 0, axis=1)]
+        if len(grid) == 0:
+            grid = region.mean(axis=0, keepdims=True)
+        return grid
+
 
 @dataclass(frozen=True)
 class Candidate:
@@ -255,21 +274,8 @@ def _offsets(tower: Tower, under: HeightMap) -> np.ndarray:
     """Cell offsets that put the centre of mass on a lattice inside the tower's top region."""
     terrain = tower.terrain
     assert terrain is not None
-    region = tower.top_region
-    lo, hi = region.min(axis=0), region.max(axis=0)
-    step = OFFSET_STEP * CELL_M
-    xs = np.arange(lo[0], hi[0] + 1e-9, step)
-    ys = np.arange(lo[1], hi[1] + 1e-9, step)
-    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
-    if len(region) >= 3:
-        edges = np.roll(region, -1, axis=0) - region
-        rel = grid[:, None, :] - region[None]
-        cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
-        grid = grid[np.all(cross >= 0, axis=1)]
-    if len(grid) == 0:
-        grid = region.mean(axis=0, keepdims=True)
-    offsets = np.round((grid + under.origin_xy - terrain.origin_xy) / CELL_M).astype(np.int64)
-    return np.unique(offsets, axis=0)
+    offsets = np.round((tower.lattice + under.origin_xy - terrain.origin_xy) / CELL_M)
+    return np.unique(offsets.astype(np.int64), axis=0)
 
 
 def _line_margins(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
@@ -294,19 +300,15 @@ def _interface_margins(tower: Tower, mass_kg: float, com_xy: np.ndarray) -> np.n
     return least
 
 
-def _cell_xy(under: HeightMap) -> np.ndarray:
-    """(h, w, 2) x, y of each underside cell centre relative to the centre of mass."""
-    xs, ys = under.centres()
-    return np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1)
-
-
 def _support_proxy(gap: np.ndarray, xy: np.ndarray) -> np.ndarray:
     """Per offset, the fewest touching cells in any quadrant around the centre of mass (a
-    stone with touching cells on every side needs little tilt to rest). gap: (k, h, w)."""
+    stone with touching cells on every side needs little tilt to rest). gap: (k, h, w), xy:
+    (h * w, 2) the cells' x, y relative to the centre of mass."""
     touch = np.isfinite(gap) & (gap < TOUCH_BAND_M)
-    right, up = xy[..., 0] >= 0, xy[..., 1] >= 0
-    quads = [right & up, ~right & up, ~right & ~up, right & ~up]
-    counts = np.stack([(touch & q[None]).sum(axis=(1, 2)) for q in quads], axis=1)
+    right, up = xy[:, 0] >= 0, xy[:, 1] >= 0
+    quadrants = np.column_stack([right & up, ~right & up, ~right & ~up, right & ~up])
+    # touching cells per quadrant: whole numbers, exact in floating point
+    counts = touch.reshape(len(gap), -1).astype(float) @ quadrants.astype(float)
     return counts.min(axis=1)
 
 
@@ -345,7 +347,7 @@ def _screened(
     under = orientation.under
     rotation = orientation.rotation
     for attempt in range(2):
-        xy = _cell_xy(under).reshape(-1, 2)
+        xy = under.centre_grid
         if tower.terrain is None:
             gap = under.z.reshape(-1) - np.nanmin(under.z)
             com_xy = np.zeros(2)
@@ -535,7 +537,7 @@ def candidates(
                 continue
             z, gap = heightmap.first_touch(tower.terrain, under, offsets)
             touches += len(offsets)
-            proxy = _support_proxy(gap, _cell_xy(under))
+            proxy = _support_proxy(gap, under.centre_grid)
             best = np.argsort(-proxy, kind="stable")[:per_orientation]
             for k in best:
                 if proxy[k] <= 0:
