@@ -139,10 +139,7 @@ class Tower:
         ys = np.arange(lo[1], hi[1] + 1e-9, step)
         grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
         if len(region) >= 3:
-            edges = np.roll(region, -1, axis=0) - region
-            rel = grid[:, None, :] - region[None]
-            cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
-            grid = grid[np.all(cross >= 0, axis=1)]
+            grid = grid[_line_margins(grid, region) >= 0]
         if len(grid) == 0:
             grid = region.mean(axis=0, keepdims=True)
         return grid
