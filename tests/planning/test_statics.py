@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 
-from stackplan.planning.statics import friction_feasible, rest, support_margin
+from stackplan.planning.statics import (
+    _balanced,
+    cone_equations,
+    friction_feasible,
+    rest,
+    support_margin,
+)
 
 SQUARE = np.array([[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]])
 
@@ -81,3 +88,31 @@ def test_a_friction_limited_wedge_slides():
 def test_no_contacts_hold_nothing():
     assert not friction_feasible(np.zeros((0, 3)), np.zeros((0, 3)), friction=1.0)
     assert support_margin(np.zeros(2), np.zeros((0, 2))) == -np.inf
+
+
+def _programme_feasible(points: np.ndarray, normals: np.ndarray, friction: float) -> bool:
+    """The plain reference: the programme of :func:`friction_feasible` solved by HiGHS."""
+    a_eq, b_eq = cone_equations(points, normals, friction=friction)
+    res = linprog(np.zeros(a_eq.shape[1]), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return bool(res.status == 0)
+
+
+def test_the_least_squares_shortcut_agrees_with_the_programme():
+    rng = np.random.default_rng(7)
+    answers = []
+    for _ in range(60):
+        n = int(rng.integers(3, 12))
+        points = rng.normal(scale=0.03, size=(n, 3))
+        points[:, 2] = -np.abs(points[:, 2]) - 0.01  # below the centre of mass
+        normals = np.column_stack([rng.normal(scale=0.4, size=(n, 2)), np.ones(n)])
+        friction = float(rng.uniform(0.1, 0.9))
+        fast = friction_feasible(points, normals, friction=friction)
+        assert fast == _programme_feasible(points, normals, friction)
+        answers.append(fast)
+    assert any(answers) and not all(answers)  # both kinds of answer were checked
+
+
+def test_the_shortcut_certifies_only_balanced_forces():
+    a_eq = np.array([[1.0, 0.0], [0.0, 1.0]])
+    assert _balanced(a_eq, np.array([0.5, 2.0]))
+    assert not _balanced(a_eq, np.array([-0.5, 2.0]))  # needs a negative weight

@@ -11,7 +11,9 @@ Three checks, each a small linear programme or a polygon test (scipy's ``linprog
   about the centre of mass vanish), so a bounded optimum holds the centre of mass inside the
   contact polygon; when the tilt needed reaches ``max_tilt_rad`` the object tips off instead.
 * :func:`friction_feasible`: can contact forces inside the friction cones (pyramids of
-  ``edges`` sides) carry the weight with no net moment?
+  ``edges`` sides) carry the weight with no net moment? Non-negative least squares finds such
+  forces for nearly every stone in a fraction of the programme's time; only when it does not
+  is the programme solved.
 * :func:`support_margin`: distance from a centre of mass to the edge of the polygon of its
   contacts (positive inside), the margin a placement error eats before the object tips.
 
@@ -23,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
+from scipy.optimize import linprog, nnls
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
@@ -31,6 +33,10 @@ from stackplan.planning.polygons import convex_hull_2d, signed_margin
 
 #: :func:`rest` first settles on the cells within this of the terrain at first touch.
 NEAR_M = 0.004
+#: Forces that :func:`friction_feasible` finds by non-negative least squares balance the
+#: weight when their residual is below this: far inside HiGHS's feasibility tolerance (1e-7),
+#: so the programme would find them feasible too.
+BALANCED_RESIDUAL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -204,11 +210,39 @@ def friction_feasible(
 ) -> bool:
     """Can forces at ``points`` (n, 3, relative to the centre of mass), each inside its friction
     cone about ``normals`` (n, 3, pointing into the object) with coefficient ``friction``,
-    balance the object's weight with no net moment?"""
+    balance the object's weight with no net moment?
+
+    The programme of :func:`cone_equations` decides; forces that non-negative least squares
+    find (:func:`_balanced`) decide it first for nearly every stone, at a fraction of its cost."""
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    normals = np.asarray(normals, dtype=float).reshape(-1, 3)
     if len(points) == 0:
         return False
+    a_eq, b_eq = cone_equations(points, normals, friction=friction, edges=edges)
+    if _balanced(a_eq, b_eq):
+        return True
+    res = linprog(np.zeros(a_eq.shape[1]), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+    return bool(res.status == 0)
+
+
+def cone_equations(
+    points: np.ndarray,
+    normals: np.ndarray,
+    *,
+    friction: float,
+    edges: int = 8,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The balance of :func:`friction_feasible` as equations ``a_eq @ x == b_eq`` in weights
+    ``x >= 0`` of the friction cones' edges (their force per unit weight).
+
+    Returns
+    -------
+    a_eq : (6, n * edges) float
+        Force (rows 0-2) and moment about the centre of mass (rows 3-5) of each edge.
+    b_eq : (6,) float
+        The weight's: a unit force up and no moment.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=float).reshape(-1, 3)
     normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
     helper = np.where(np.abs(normals[:, [2]]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
     t1 = np.cross(normals, helper)
@@ -224,5 +258,16 @@ def friction_feasible(
     moments = np.cross(np.repeat(points, edges, axis=0), forces)
     a_eq = np.vstack([forces.T, moments.T])
     b_eq = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
-    res = linprog(np.zeros(len(forces)), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-    return bool(res.status == 0)
+    return a_eq, b_eq
+
+
+def _balanced(a_eq: np.ndarray, b_eq: np.ndarray) -> bool:
+    """Do non-negative least squares find weights ``x >= 0`` with ``a_eq @ x == b_eq`` (each
+    equation to within :data:`BALANCED_RESIDUAL`)? A certificate that the programme of
+    :func:`friction_feasible` is feasible; False says nothing (the programme decides)."""
+    try:
+        weights, _ = nnls(a_eq, b_eq)
+    except RuntimeError:  # its iteration limit: let the programme decide
+        return False
+    residual = float(np.abs(a_eq @ weights - b_eq).max())
+    return bool(weights.min() >= 0.0 and residual <= BALANCED_RESIDUAL)
