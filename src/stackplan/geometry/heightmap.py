@@ -142,20 +142,29 @@ def union_surface_points(parts: list[trimesh.Trimesh], *, spacing_m: float) -> n
     kept = []
     for index, part in enumerate(parts):
         points = surface_points(part, spacing_m=spacing_m)
+        x, y, z = points.T.copy()  # each coordinate contiguous, for the box tests
         own = planes[index][2]
         outside = np.ones(len(points), dtype=bool)
         for other, (normals, offsets, bounds) in enumerate(planes):
             if other == index or not _boxes_overlap(own, bounds):
                 continue
+            low, high = bounds[0] - 1e-4, bounds[1] + 1e-4
             near = np.flatnonzero(
                 outside
-                & np.all((points >= bounds[0] - 1e-4) & (points <= bounds[1] + 1e-4), axis=1)
+                & (x >= low[0])
+                & (x <= high[0])
+                & (y >= low[1])
+                & (y <= high[1])
+                & (z >= low[2])
+                & (z <= high[2])
             )
             if len(near) == 0:
                 continue
-            # inside the other part, or on one of its faces (a face two parts share)
-            inside = (points[near] @ normals.T - offsets).max(axis=1) < 1e-4
-            outside[near[inside]] = False
+            # inside the other part, or on one of its faces (a face two parts share): below
+            # every face's plane; heights (faces, points), each point's column reduced at once
+            heights = normals @ points[near].T
+            heights -= offsets[:, None]
+            outside[near[heights.max(axis=0) < 1e-4]] = False
         kept.append(points[outside])
     return np.vstack(kept)
 
