@@ -199,9 +199,11 @@ def rasterize(
     origin_xy = np.asarray(origin_xy, dtype=float)
     nx, ny = shape
     idx = np.floor((points[:, :2] - origin_xy) / cell_m).astype(np.int64)
-    inside = (idx[:, 0] >= 0) & (idx[:, 0] < nx) & (idx[:, 1] >= 0) & (idx[:, 1] < ny)
-    flat = idx[inside, 0] * ny + idx[inside, 1]
-    z = points[inside, 2]
+    ix, iy = idx[:, 0], idx[:, 1]
+    flat, z = ix * ny + iy, points[:, 2]
+    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    if not inside.all():  # (on a grid of the points' own, nearly always all are inside)
+        flat, z = flat[inside], z[inside]
     if upward:
         grid = np.full(nx * ny, -np.inf)
         np.maximum.at(grid, flat, z)
@@ -220,8 +222,9 @@ def _fill_holes(z: np.ndarray, upward: bool) -> np.ndarray:
     (a steep face between samples): they take their neighbours' highest (top) or lowest
     (underside) height."""
     filled = np.isfinite(z)
-    padded = np.pad(np.where(filled, z, np.nan), 1, constant_values=np.nan)
     nx, ny = z.shape
+    padded = np.full((nx + 2, ny + 2), np.nan)  # a border of empty cells
+    padded[1:-1, 1:-1] = np.where(filled, z, np.nan)
     stack = np.stack(
         [
             padded[1 + di : 1 + di + nx, 1 + dj : 1 + dj + ny]
