@@ -8,6 +8,7 @@ import pytest
 from stackplan.planning.polygons import (
     chebyshev_centre,
     convex_hull_2d,
+    next_corners,
     polygon_area,
     signed_margin,
 )
@@ -53,3 +54,10 @@ def test_chebyshev_centre_of_a_rectangle():
     assert radius == pytest.approx(1.0)
     assert centre[1] == pytest.approx(1.0)
     assert 1.0 - 1e-9 <= centre[0] <= 3.0 + 1e-9
+
+
+def test_next_corners_is_the_polygon_rolled_back_by_one():
+    corners = np.arange(10.0).reshape(5, 2)
+    assert np.array_equal(next_corners(corners), np.roll(corners, -1, axis=0))
+    assert np.array_equal(next_corners(corners[:, 1]), np.roll(corners[:, 1], -1))
+    assert np.array_equal(next_corners(corners[:1]), corners[:1])

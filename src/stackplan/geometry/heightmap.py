@@ -287,7 +287,7 @@ def contact_heights(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -
 def windows(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.ndarray:
     """(k, h, w) terrain heights under the object's grid at each of ``offsets`` (empty
     terrain cells and cells beyond it are the ground, 0)."""
-    if not np.isclose(terrain.cell_m, under.cell_m):
+    if abs(terrain.cell_m - under.cell_m) > 1e-8 + 1e-5 * abs(under.cell_m):  # np.isclose's
         raise GeometryError("terrain and underside need the same cell size")
     h, w = under.shape
     if h > PAD or w > PAD:
@@ -295,9 +295,9 @@ def windows(terrain: HeightMap, under: HeightMap, offsets: np.ndarray) -> np.nda
     view = sliding_window_view(terrain._padded, (h, w))
     offsets = np.asarray(offsets, dtype=np.int64) + PAD
     if (
-        np.any(offsets < 0)
-        or np.any(offsets[:, 0] >= view.shape[0])
-        or np.any(offsets[:, 1] >= view.shape[1])
+        (offsets < 0).any()
+        or (offsets[:, 0] >= view.shape[0]).any()
+        or (offsets[:, 1] >= view.shape[1]).any()
     ):
         raise GeometryError("offsets fall outside the terrain and its padding")
     return view[offsets[:, 0], offsets[:, 1]]

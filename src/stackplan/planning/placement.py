@@ -29,7 +29,12 @@ from stackplan.assets.objectdef import ObjectDef, load_object
 from stackplan.geometry import heightmap
 from stackplan.geometry.heightmap import HeightMap
 from stackplan.physics.pose import Pose
-from stackplan.planning.polygons import convex_hull_2d, polygon_area, signed_margin
+from stackplan.planning.polygons import (
+    convex_hull_2d,
+    next_corners,
+    polygon_area,
+    signed_margin,
+)
 from stackplan.planning.resting import RestingParams, resting_poses
 from stackplan.planning.statics import friction_feasible, rest
 
@@ -272,7 +277,17 @@ def _offsets(tower: Tower, under: HeightMap) -> np.ndarray:
     terrain = tower.terrain
     assert terrain is not None
     offsets = np.round((tower.lattice + under.origin_xy - terrain.origin_xy) / CELL_M)
-    return np.unique(offsets.astype(np.int64), axis=0)
+    return _unique_rows(offsets.astype(np.int64))
+
+
+def _unique_rows(cells: np.ndarray) -> np.ndarray:
+    """The distinct rows of ``cells`` (n, 2) int, in the order of ``np.unique(cells, axis=0)``
+    (by the first column, then the second), found as the distinct values of one whole-number
+    key per row (a fraction of the time of ``np.unique``'s rows)."""
+    low = cells.min(axis=0)
+    span = cells[:, 1].max() - low[1] + 1
+    keys = np.unique((cells[:, 0] - low[0]) * span + (cells[:, 1] - low[1]))
+    return np.column_stack([keys // span + low[0], keys % span + low[1]])
 
 
 def _line_margins(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
@@ -280,7 +295,7 @@ def _line_margins(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     convex ``polygon`` (the least over its edges; negative outside, -inf without area)."""
     if len(polygon) < 3:
         return np.full(len(points), -np.inf)
-    edges = np.roll(polygon, -1, axis=0) - polygon
+    edges = next_corners(polygon) - polygon
     lengths = np.linalg.norm(edges, axis=1)
     rel = points[:, None, :] - polygon[None]
     cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
@@ -452,14 +467,24 @@ def rocking_rise(
         below = 0.0 if terrain is None else terrain.heights_at(p[..., :2].reshape(-1, 2))
         return (p[..., 2].reshape(-1) - below).reshape(p.shape[:-1]).min(axis=-1)
 
-    angles = 2 * np.pi * np.arange(directions) / directions
-    axes = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(directions)])
-    turns = Rotation.from_rotvec(axes * tilt_rad).as_matrix()  # (d, 3, 3)
+    turns = _tilts(tilt_rad, directions)  # (d, 3, 3)
     tilted = pivot + (points - pivot) @ turns.transpose(0, 2, 1)  # (d, n, 3)
     coms = pivot + turns @ (com - pivot)
     # lowered by the clearance it gained (raised when it would penetrate)
     rises = coms[:, 2] - com[2] - (clearance(tilted) - clearance(points[None])[0])
     return float(rises.min())
+
+
+@functools.lru_cache(maxsize=8)
+def _tilts(tilt_rad: float, directions: int) -> np.ndarray:
+    """(directions, 3, 3) read-only matrices of the turns by ``tilt_rad`` about horizontal axes
+    in ``directions`` directions evenly spaced from x (made once: every rocking barrier uses
+    the same)."""
+    angles = 2 * np.pi * np.arange(directions) / directions
+    axes = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(directions)])
+    turns = Rotation.from_rotvec(axes * tilt_rad).as_matrix()
+    turns.setflags(write=False)
+    return turns
 
 
 def rises(candidate: Candidate, shape: Shape, tower: Tower) -> list[float]:

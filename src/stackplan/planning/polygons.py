@@ -47,13 +47,20 @@ def convex_hull_2d(points: np.ndarray, *, tolerance_m: float = 1e-6) -> np.ndarr
     return np.array([points[np.argmin(along)], points[np.argmax(along)]])
 
 
+def next_corners(values: np.ndarray) -> np.ndarray:
+    """Each corner's successor counter-clockwise, the last's the first: ``values`` (k, ...)
+    rolled back by one along its first axis (``np.roll(values, -1, axis=0)``, without its
+    overhead, which the many small polygons of a search feel)."""
+    return np.concatenate([values[1:], values[:1]])
+
+
 def polygon_area(polygon: np.ndarray) -> float:
     """Area of a simple polygon (shoelace formula); 0 for a point or a segment."""
     polygon = np.asarray(polygon, dtype=float)
     if len(polygon) < 3:
         return 0.0
     x, y = polygon[:, 0], polygon[:, 1]
-    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    return float(0.5 * abs(np.dot(x, next_corners(y)) - np.dot(y, next_corners(x))))
 
 
 def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -88,7 +95,7 @@ def signed_margin(point: np.ndarray, polygon: np.ndarray) -> float:
     if len(polygon) == 1:
         return -float(np.linalg.norm(point - polygon[0]))
     a = polygon
-    b = np.roll(polygon, -1, axis=0)
+    b = next_corners(polygon)
     if len(polygon) == 2:
         return -float(_segment_distance(point, a[:1], b[:1])[0])
     edge = b - a
@@ -115,7 +122,7 @@ def chebyshev_centre(polygon: np.ndarray) -> tuple[np.ndarray, float]:
     polygon = np.asarray(polygon, dtype=float).reshape(-1, 2)
     if len(polygon) < 3:
         return polygon.mean(axis=0), 0.0
-    edge = np.roll(polygon, -1, axis=0) - polygon
+    edge = next_corners(polygon) - polygon
     normal = np.column_stack([edge[:, 1], -edge[:, 0]])
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
     offset = np.einsum("ij,ij->i", normal, polygon)
@@ -144,7 +151,7 @@ def polygon_centroid(polygon: np.ndarray) -> np.ndarray:
     if len(polygon) < 3:
         return polygon.mean(axis=0)
     x, y = polygon[:, 0], polygon[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    xn, yn = next_corners(x), next_corners(y)
     cross = x * yn - xn * y
     area = cross.sum() / 2.0
     if abs(area) < 1e-15:
