@@ -29,6 +29,35 @@ def test_rasterize_keeps_the_highest_and_the_lowest_point_per_cell():
     assert top.z[1, 0] == pytest.approx(0.1)
 
 
+def _plain_raster(points, origin_xy, shape, upward):
+    """The plain reference: each point's cell worked out one at a time (no hole filling)."""
+    grid = np.full(shape, np.nan)
+    for x, y, z in points:
+        i, j = int(np.floor((x - origin_xy[0]) / CELL)), int(np.floor((y - origin_xy[1]) / CELL))
+        if 0 <= i < shape[0] and 0 <= j < shape[1]:
+            old = grid[i, j]
+            grid[i, j] = z if np.isnan(old) else (max(old, z) if upward else min(old, z))
+    return grid
+
+
+@pytest.mark.parametrize("upward", [True, False])
+def test_rasterize_matches_a_plain_loop_on_either_memory_layout(upward):
+    rng = np.random.default_rng(5)
+    points = rng.normal(scale=0.01, size=(400, 3))
+    origin, shape = np.array([-0.012, -0.009]), (7, 6)  # a grid that the points overflow
+    own = heightmap.rasterize(points, cell_m=CELL, upward=upward)
+    for layout in (np.ascontiguousarray(points), np.asfortranarray(points)):
+        given = heightmap.rasterize(
+            layout, cell_m=CELL, upward=upward, origin_xy=origin, shape=shape
+        )
+        reference = _plain_raster(points, origin, shape, upward)
+        unfilled = np.isfinite(reference)  # cells that hole filling leaves as they are
+        assert np.array_equal(given.z[unfilled], reference[unfilled])
+        again = heightmap.rasterize(layout, cell_m=CELL, upward=upward)
+        assert np.array_equal(again.z, own.z, equal_nan=True)
+        assert np.array_equal(again.origin_xy, own.origin_xy)
+
+
 def test_a_box_lowered_on_a_box_lands_face_to_face_at_the_right_height():
     lower = _box_points(
         [0.2, 0.2, 0.1], transform=trimesh.transformations.translation_matrix([0, 0, 0.05])

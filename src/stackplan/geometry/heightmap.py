@@ -84,11 +84,12 @@ class HeightMap:
     def heights_at(self, xy: np.ndarray) -> np.ndarray:
         """(n,) the height of the cell under each world point ``xy`` (n, 2); empty cells and
         the ground around the map (``PAD`` cells) at 0."""
-        idx = np.floor((np.asarray(xy) - self.origin_xy) / self.cell_m).astype(np.int64) + PAD
+        xy = np.asarray(xy)
         padded = self._padded
-        idx[:, 0] = idx[:, 0].clip(0, padded.shape[0] - 1)
-        idx[:, 1] = idx[:, 1].clip(0, padded.shape[1] - 1)
-        return padded[idx[:, 0], idx[:, 1]]
+        # column by column: numpy maps a row-major (n, 2) array many times slower
+        i = np.floor((xy[:, 0] - self.origin_xy[0]) / self.cell_m).astype(np.int64) + PAD
+        j = np.floor((xy[:, 1] - self.origin_xy[1]) / self.cell_m).astype(np.int64) + PAD
+        return padded[i.clip(0, padded.shape[0] - 1), j.clip(0, padded.shape[1] - 1)]
 
     @functools.cached_property
     def gradient(self) -> tuple[np.ndarray, np.ndarray]:
@@ -191,16 +192,18 @@ def rasterize(
     given grid are ignored.
     """
     points = np.asarray(points, dtype=float)
+    # column by column: numpy reduces and maps a row-major (n, 2) slice many times slower
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
     if origin_xy is None or shape is None:
-        lo = np.floor(points[:, :2].min(axis=0) / cell_m) * cell_m
-        hi = points[:, :2].max(axis=0)
+        lo = np.floor(np.array([x.min(), y.min()]) / cell_m) * cell_m
+        hi = np.array([x.max(), y.max()])
         origin_xy = lo
         shape = tuple(int(v) for v in np.floor((hi - lo) / cell_m) + 1)  # type: ignore[assignment]
     origin_xy = np.asarray(origin_xy, dtype=float)
     nx, ny = shape
-    idx = np.floor((points[:, :2] - origin_xy) / cell_m).astype(np.int64)
-    ix, iy = idx[:, 0], idx[:, 1]
-    flat, z = ix * ny + iy, points[:, 2]
+    ix = np.floor((x - origin_xy[0]) / cell_m).astype(np.int64)
+    iy = np.floor((y - origin_xy[1]) / cell_m).astype(np.int64)
+    flat = ix * ny + iy
     inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
     if not inside.all():  # (on a grid of the points' own, nearly always all are inside)
         flat, z = flat[inside], z[inside]

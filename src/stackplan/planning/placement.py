@@ -229,8 +229,10 @@ def tower_of(
     ]
     every = np.vstack(clouds)
     reach = max(float(np.linalg.norm(s.obj.extents_m)) for s in shapes.values())
-    lo = np.floor((every[:, :2].min(axis=0) - reach) / CELL_M) * CELL_M
-    hi = every[:, :2].max(axis=0) + reach
+    # column by column: numpy reduces a row-major (n, 2) slice many times slower
+    x, y = every[:, 0], every[:, 1]
+    lo = np.floor((np.array([x.min(), y.min()]) - reach) / CELL_M) * CELL_M
+    hi = np.array([x.max(), y.max()]) + reach
     shape = tuple(int(v) for v in np.floor((hi - lo) / CELL_M) + 1)
 
     def terrain_of(clouds: Sequence[np.ndarray]) -> HeightMap:
