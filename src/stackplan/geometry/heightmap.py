@@ -117,13 +117,22 @@ def surface_points(mesh: trimesh.Trimesh, *, spacing_m: float) -> np.ndarray:
     subdivisions = np.maximum(1, np.ceil(edges / spacing_m)).astype(np.int64)
     parts = [np.asarray(mesh.vertices, dtype=float)]
     for n in np.unique(subdivisions):
-        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-        keep = i + j <= n
-        a, b = i[keep] / n, j[keep] / n
-        weights = np.column_stack([a, b, 1.0 - a - b])  # (k, 3)
+        weights = _barycentric_grid(int(n))  # (k, 3)
         group = triangles[subdivisions == n]  # (t, 3, 3)
         parts.append(np.einsum("kv,tvd->tkd", weights, group).reshape(-1, 3))
     return np.vstack(parts)
+
+
+@functools.lru_cache(maxsize=256)
+def _barycentric_grid(n: int) -> np.ndarray:
+    """(k, 3) read-only barycentric coordinates of the points of a triangle cut ``n`` times
+    along each edge (made once per ``n``: every part of every stone uses the same few)."""
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    keep = i + j <= n
+    a, b = i[keep] / n, j[keep] / n
+    weights = np.column_stack([a, b, 1.0 - a - b])
+    weights.setflags(write=False)
+    return weights
 
 
 def union_surface_points(parts: list[trimesh.Trimesh], *, spacing_m: float) -> np.ndarray:
