@@ -1,7 +1,7 @@
 """The ``contact`` planner's confirmations: does a tower stand under placement errors?
 
 A tower is confirmed by building it from the ground up ``confirm_trials`` times with placement
-errors, and nominally as ``stackplan verify`` builds it. A noisy build of a tower is one of
+errors. A noisy build of a tower is one of
 every tower under it too (the stones below stood until the one that fell was released), so
 each tower's builds and falls are counted over the whole search, and a tower **holds** only
 while it, and every tower under it, has fallen in no more than one in ten of its builds. A
@@ -10,7 +10,10 @@ on it.
 
 The search confirms many towers and keeps the tallest that held, which is the likeliest of
 them to have passed by luck; so the plan (:meth:`Confirmations.best`) must hold again after
-``confirm_trials`` builds more of its own.
+``confirm_trials`` builds more of its own, and stand when built nominally as ``stackplan
+verify`` builds it (full settling times). Only the plan needs that nominal build: the search
+stands on towers whose nominal builds stood (cut short at rest), and one that stood so but
+falls with verify's full times is rare, so the towers the search confirms are not built so.
 
 A tower is named by its objects' ids, bottom first: in the search each is one path.
 """
@@ -73,20 +76,25 @@ class Confirmations:
         return max((len(key) for key in self.held), default=self.observed)
 
     def holds(self, placements: Sequence[Placement], objects: Sequence[ObjectDef]) -> bool:
-        """Does the tower stand nominally, and do it and every tower under it stand in at least
-        9 of 10 of their noisy builds so far? Its noisy builds are topped up to ``trials``
-        first (:meth:`confirm`); a tower that holds is remembered for :meth:`best`."""
+        """Do the tower and every tower under it stand in at least 9 of 10 of their noisy
+        builds so far? Its noisy builds are topped up to ``trials`` first (:meth:`confirm`);
+        a tower that holds is remembered for :meth:`best`."""
         key = _key(placements)
-        if not self.confirm(placements, objects):
-            return False
-        if key not in self.nominal:
-            self.nominal[key] = self.standing(placements, objects, None) == len(placements)
-        if not self.nominal[key] or not all(
+        if not self.confirm(placements, objects) or not all(
             self.passes(key[:k]) for k in range(self.observed + 1, len(key))
         ):
             return False
         self.held.setdefault(key, list(placements))
         return True
+
+    def stands_nominally(
+        self, placements: Sequence[Placement], objects: Sequence[ObjectDef]
+    ) -> bool:
+        """Does the tower stand when built nominally as verify builds it (built once)?"""
+        key = _key(placements)
+        if key not in self.nominal:
+            self.nominal[key] = self.standing(placements, objects, None) == len(placements)
+        return self.nominal[key]
 
     def confirm(
         self, placements: Sequence[Placement], objects: Sequence[ObjectDef], *, builds: int = 0
@@ -120,7 +128,8 @@ class Confirmations:
     def best(self, objects: Mapping[str, ObjectDef]) -> list[Placement]:
         """The plan: of the towers that held, and the towers under them, the tallest (the least
         often fallen of those as tall) that still holds on every build made, and after
-        ``trials`` more of its own. Empty when none does."""
+        ``trials`` more of its own, and stands nominally (:meth:`stands_nominally`). Empty when
+        none does."""
         towers: dict[tuple[str, ...], list[Placement]] = {}
         for key, placements in self.held.items():
             for count in range(self.observed + 1, len(key) + 1):
@@ -135,7 +144,7 @@ class Confirmations:
             if not self.holds(placements, stones):
                 continue
             self.confirm(placements, stones, builds=plan_builds(self.trials))
-            if self.holds(placements, stones):
+            if self.holds(placements, stones) and self.stands_nominally(placements, stones):
                 return list(placements)
         return []
 

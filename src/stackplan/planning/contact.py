@@ -22,10 +22,10 @@ checked in physics only for the finalists, with a depth-first search over the or
    and left to settle). One that stands is placed: the pose it came to rest at becomes its
    target.
 4. **A depth-first search over the order**: the search climbs with the first finalist that
-   stands. Where no finalist stands (a dead end), the tower is **confirmed**: built as verify
-   builds it (full times) and ``confirm_trials`` times from the ground up with placement
-   errors (``noise_mm``, ``noise_deg``), and while it, or any tower under it, falls nominally
-   or in more than one in ten of its noisy builds, its top stone is dropped. A noisy build of
+   stands. Where no finalist stands (a dead end), the tower is **confirmed**: built
+   ``confirm_trials`` times from the ground up with placement errors (``noise_mm``,
+   ``noise_deg``), and while it, or any tower under it, falls in more than one in ten of its
+   noisy builds, its top stone is dropped. A noisy build of
    a tower is one of every tower under it too (the stones below stood until the one that
    fell was released), so each tower's builds are counted over the whole search: a lower
    tower that passed its own confirmation by luck is found out by the builds of the towers
@@ -35,8 +35,9 @@ checked in physics only for the finalists, with a depth-first search over the or
    ``expansions`` towers have had their candidates made.
 5. **The plan** is the tallest tower that held (the least often fallen of those as tall)
    that still holds on every build the search made, and after ``confirm_trials`` builds more
-   of its own: of the many towers confirmed, the one chosen is the likeliest to have passed
-   by luck. So a plan stands in verify's nominal build by construction.
+   of its own (of the many towers confirmed, the one chosen is the likeliest to have passed
+   by luck), and that stands when built as verify builds it (full times). So a plan stands
+   in verify's nominal build by construction.
 
 **From an observed tower** (``observed``, for ``stackplan replan`` and closed-loop execution):
 the search's first node is that tower, each observed object released at its observed pose
@@ -44,7 +45,7 @@ the search's first node is that tower, each observed object released at its obse
 builds, which never drop them, and the plan's first steps are theirs.
 
 The search's builds move on once the tower is at rest (``REST_SPEED_MM_S``); only the
-confirmation's nominal build runs verify's full times.
+plan's nominal build runs verify's full times.
 """
 
 from __future__ import annotations
@@ -80,8 +81,8 @@ from stackplan.planning.placement import (
 
 log = logging.getLogger(__name__)
 
-#: The search's builds move on once every object is slower than this (mm/s); the final
-#: confirmation runs verify's full times.
+#: The search's builds move on once every object is slower than this (mm/s); the plan's
+#: nominal build runs verify's full times.
 REST_SPEED_MM_S = 5.0
 
 #: The judge the search builds its checks with: ``builder(params, simulation, nominal=...,
