@@ -379,16 +379,20 @@ class ContactPlanner:
         """``node``'s tower goes no higher: confirm it, dropping its top stones down to a
         tower that holds (:meth:`Confirmations.holds`). Returns the count of the tower to go
         back to: the one that holds (any tower on a taller one would stand on a tower that
-        falls), or one stone down when the whole tower held."""
+        falls), or one stone down when the whole tower held. A tower of every stone that
+        holds, and stands built as verify builds it, ends the search: it is the plan."""
         search.dead_ends += 1
         if search.expansions >= self.params.expansions:
             search.done = True
         count = node.count
-        while count > node.observed and not search.confirmations.holds(
+        confirmations = search.confirmations
+        while count > node.observed and not confirmations.holds(
             node.placements[:count], node.objects[:count]
         ):
             count -= 1
-        if count == len(search.objects):
+        if count == len(search.objects) and confirmations.stands_nominally(
+            node.placements, node.objects
+        ):
             search.done = True
         return count if count < node.count else count - 1
 
