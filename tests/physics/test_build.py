@@ -2,8 +2,17 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from stackplan.physics.build import BuildParams, TowerBuild, build_stands, placement_errors
+from stackplan.physics.build import (
+    FALLEN_FACTOR,
+    BuildParams,
+    TowerBuild,
+    build_stands,
+    placement_errors,
+    rotation_deg,
+)
+from stackplan.physics.pose import Pose
 from stackplan.physics.world import SimParams, World
 
 
@@ -108,3 +117,25 @@ def test_a_rewound_build_is_the_build_it_was_marked_at(box_set, box_stack_plan):
         # the rewound build goes on like any other: a centred third box stands
         centred = box_stack_plan([0.0, 0.0, 0.0])
         assert build.place(centred.placements[2], boxes[2]) and build.hold()
+
+
+def test_the_fallen_stone_stop_reads_the_turn_as_the_judge_measures_it():
+    """The screen's quaternion test of a turn past three times the judge's limit agrees with
+    :func:`rotation_deg` on either side of the limit, about any axis."""
+    rng = np.random.default_rng(3)
+    params = BuildParams()
+    limit = FALLEN_FACTOR * params.rotation_deg
+    with TowerBuild(params, SimParams(), rest_speed_mm_s=1.0) as build:
+        for _ in range(20):
+            target = Pose.from_rotation(np.zeros(3), Rotation.random(random_state=rng))
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            build.targets = [target]
+            for turn in (limit - 0.05, limit + 0.05):
+                turned = Rotation.from_rotvec(np.radians(turn) * axis) * target.rotation
+                pose = Pose.from_rotation(np.zeros(3), turned)
+                assert build._fallen([pose]) == (
+                    rotation_deg(pose.rotation, target.rotation) > limit
+                )
+            moved = Pose.from_rotation(np.array([0.0, 0.0, 0.031]), target.rotation)
+            assert build._fallen([moved])  # 31 mm from its target: past 3 x 10 mm

@@ -513,12 +513,15 @@ class TowerBuild(MeasuredBuild):
         self.speed_window = (poses, (done - start) * time_step_s)
 
     def _fallen(self, poses: Sequence[Pose]) -> bool:
-        """Is some object :data:`FALLEN_FACTOR` times past the judge's limits?"""
-        far_mm = FALLEN_FACTOR * self.params.displacement_mm
-        far_deg = FALLEN_FACTOR * self.params.rotation_deg
+        """Is some object :data:`FALLEN_FACTOR` times past the judge's limits? (Asked every
+        :data:`REST_CHUNK_S`: the turn is read off the quaternions, ``2 acos |q . t|``, without
+        making rotations.)"""
+        far_m = FALLEN_FACTOR * self.params.displacement_mm / 1000.0
+        # turned farther than far_deg: the quaternions' |dot| below cos(far_deg / 2)
+        near_dot = math.cos(math.radians(FALLEN_FACTOR * self.params.rotation_deg) / 2.0)
         return any(
-            np.linalg.norm(pose.position - target.position) * 1000.0 > far_mm
-            or rotation_deg(pose.rotation, target.rotation) > far_deg
+            np.linalg.norm(pose.position - target.position) > far_m
+            or abs(float(np.dot(pose.quaternion_xyzw, target.quaternion_xyzw))) < near_dot
             for pose, target in zip(poses, self.targets, strict=True)
         )
 
