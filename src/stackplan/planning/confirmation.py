@@ -1,19 +1,19 @@
 """The ``contact`` planner's confirmations: does a tower stand under placement errors?
 
 A tower is confirmed by building it from the ground up ``confirm_trials`` times with placement
-errors. A noisy build of a tower is one of
-every tower under it too (the stones below stood until the one that fell was released), so
-each tower's builds and falls are counted over the whole search, and a tower **holds** only
-while it, and every tower under it, has fallen in no more than one in ten of its builds. A
-lower tower that passed its own confirmation by luck is found out by the builds of the towers
-on it.
+errors. A noisy build of a tower is one of every tower under it too (the stones below stood
+until the one that fell was released), so each tower's builds and falls are counted over the
+whole search, and a tower **holds** only while it, and every tower under it, has fallen in no
+more than one in ten of its builds. A lower tower that passed its own confirmation by luck is
+found out by the builds of the towers on it.
 
-The search confirms many towers and keeps the tallest that held, which is the likeliest of
-them to have passed by luck; so the plan (:meth:`Confirmations.best`) must hold again after
+The search confirms many towers and keeps the tallest that held, which is the likeliest of them
+to have passed by luck; so the plan (:meth:`Confirmations.best`) must hold again after
 ``confirm_trials`` builds more of its own, and stand when built nominally as ``stackplan
 verify`` builds it (full settling times). Only the plan needs that nominal build: the search
 stands on towers whose nominal builds stood (cut short at rest), and one that stood so but
-falls with verify's full times is rare, so the towers the search confirms are not built so.
+falls with verify's full times is rare, so the towers the search confirms are not built so (but
+for a tower of every stone, which ends the search when it stands so).
 
 A tower is named by its objects' ids, bottom first: in the search each is one path.
 """

@@ -25,14 +25,13 @@ checked in physics only for the finalists, with a depth-first search over the or
    stands. Where no finalist stands (a dead end), the tower is **confirmed**: built
    ``confirm_trials`` times from the ground up with placement errors (``noise_mm``,
    ``noise_deg``), and while it, or any tower under it, falls in more than one in ten of its
-   noisy builds, its top stone is dropped. A noisy build of
-   a tower is one of every tower under it too (the stones below stood until the one that
-   fell was released), so each tower's builds are counted over the whole search: a lower
-   tower that passed its own confirmation by luck is found out by the builds of the towers
-   on it (:mod:`~stackplan.planning.confirmation`). The search then goes back to the tower
-   that held (a taller one would stand on one that falls), or one stone down when the whole
-   tower did, and goes on with the next finalist of a stone not yet tried there, until
-   ``expansions`` towers have had their candidates made.
+   noisy builds, its top stone is dropped. A noisy build of a tower is one of every tower under
+   it too (the stones below stood until the one that fell was released), so each tower's builds
+   are counted over the whole search: a lower tower that passed its own confirmation by luck is
+   found out by the builds of the towers on it (:mod:`~stackplan.planning.confirmation`). The
+   search then goes back to the tower that held (a taller one would stand on one that falls),
+   or one stone down when the whole tower did, and goes on with the next finalist of a stone
+   not yet tried there, until ``expansions`` towers have had their candidates made.
 5. **The plan** is the tallest tower that held (the least often fallen of those as tall)
    that still holds on every build the search made, and after ``confirm_trials`` builds more
    of its own (of the many towers confirmed, the one chosen is the likeliest to have passed
