@@ -223,6 +223,12 @@ class ContactPlanner:
             return None
         return Placement(candidate.obj.id, rested, score, area, 0.0, extra)
 
+    def _noisy(self) -> TowerBuild:
+        """A new build with the confirmations' placement errors, moving on once at rest."""
+        return self.builder(
+            self.noise, self.simulation, nominal=False, rest_speed_mm_s=REST_SPEED_MM_S
+        )
+
     def _standing(
         self,
         placements: Sequence[Placement],
@@ -271,18 +277,25 @@ class ContactPlanner:
             objects=list(objects),
             shapes=shapes,
             confirmations=Confirmations(
-                p.confirm_trials, self.noise, self._standing, confirm_rng, observed=node.count
+                p.confirm_trials,
+                self.noise,
+                self._standing,
+                self._noisy,
+                confirm_rng,
+                observed=node.count,
             ),
             progress=progress,
         )
         node.build = self._build(node)
+        by_id = {obj.id: obj for obj in objects}
         try:
             self._explore(node, search)
+            node.close()
+            # the observed tower when no tower the search confirmed holds on all its builds
+            best_placements = search.confirmations.best(by_id) or list(node.placements)
         finally:
             node.close()
-        # the observed tower when no tower the search confirmed holds on all its builds
-        by_id = {obj.id: obj for obj in objects}
-        best_placements = search.confirmations.best(by_id) or list(node.placements)
+            search.confirmations.close()
         extra: dict[str, Any] = {
             "search": {
                 "expansions": search.expansions,
