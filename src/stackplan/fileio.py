@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import json
 import os
 import shutil
@@ -74,6 +75,13 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 def atomic_write_json(path: str | os.PathLike[str], data: Any) -> Path:
     """Write ``data`` as JSON to ``path`` atomically."""
     return atomic_write_text(path, dumps_json(data))
+
+
+def atomic_write_npy(path: str | os.PathLike[str], array: np.ndarray) -> Path:
+    """Write ``array`` to ``path`` atomically as a ``.npy`` file (no pickled objects)."""
+    buffer = io.BytesIO()
+    np.save(buffer, np.asarray(array), allow_pickle=False)
+    return atomic_write_bytes(path, buffer.getvalue())
 
 
 @contextlib.contextmanager

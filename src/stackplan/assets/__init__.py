@@ -7,6 +7,7 @@ An *objects set* is a folder written by ``stackplan preprocess``::
     DIR/<id>/full.obj           the full surface mesh, in the object frame
     DIR/<id>/convex/*.obj       coarse convex decomposition (fast collision)  -> convex.urdf
     DIR/<id>/fine/*.obj         fine convex decomposition (precise collision) -> full.urdf
+    DIR/<id>/surface.npy        surface points of the fine parts (the contact planner's heights)
 
 The *object frame* has its origin at the centre of mass and its axes along the principal axes
 of inertia, so the inertia tensor is diagonal and the URDF's inertial frame is its link frame:

@@ -17,6 +17,8 @@ MANIFEST_NAME = "objects.json"
 OBJECT_FORMAT = "stackplan.object"
 MANIFEST_FORMAT = "stackplan.objects"
 FORMAT_VERSION = 1
+#: The object's surface points (``files.surface_points``), written by preprocessing.
+SURFACE_POINTS_NAME = "surface.npy"
 
 #: Lateral friction coefficient of an object. pybullet multiplies the two bodies' coefficients
 #: at a contact, so two stones of 0.8 grip like 0.64, within the 0.6 to 0.7 measured for rock on
@@ -154,6 +156,63 @@ def load_object(folder: str | Path) -> ObjectDef:
         sha256=sha256_file(json_path),
         metadata=data,
     )
+
+
+def fine_part_meshes(folder: Path, files: Mapping[str, Any]) -> list:  # list[trimesh.Trimesh]
+    """The fine convex parts that ``files`` (``object.json``'s) lists, loaded from their OBJ
+    files in ``folder`` as physics and the planner see them; the full mesh when none is listed
+    or found."""
+    import trimesh
+
+    parts = [
+        trimesh.load(folder / name, force="mesh", process=False)
+        for name in files.get("fine_parts", [])
+        if (folder / name).is_file()
+    ]
+    return parts or [trimesh.load(folder / files["mesh"], force="mesh", process=False)]
+
+
+def stored_surface_points(obj: ObjectDef, spacing_m: float) -> np.ndarray | None:
+    """The surface points ``object.json`` lists (``files.surface_points``), (n, 3) float64 in
+    the object frame, if they were stored at ``spacing_m``; None when they were not (an object
+    preprocessed before they were stored, or at another spacing).
+
+    Raises
+    ------
+    InputFileError
+        A malformed entry, or a listed file that is missing or not an (n, 3) array of finite
+        float64 numbers.
+    """
+    json_path = obj.folder / OBJECT_JSON_NAME
+    entry = obj.metadata.get("files", {}).get("surface_points")
+    if entry is None:
+        return None
+    if (
+        not isinstance(entry, dict)
+        or not isinstance(entry.get("file"), str)
+        or not isinstance(entry.get("spacing_m"), int | float)
+    ):
+        raise InputFileError(
+            f"{json_path}: files.surface_points must be {{'file': NAME, 'spacing_m': NUMBER}}"
+        )
+    if float(entry["spacing_m"]) != spacing_m:
+        return None
+    path = obj.folder / entry["file"]
+    if not path.is_file():
+        raise InputFileError(f"{path}: surface points file not found (files.surface_points)")
+    try:
+        points = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputFileError(f"{path}: not a .npy array of surface points ({reason})") from None
+    if points.dtype != np.float64 or points.ndim != 2 or not len(points) or points.shape[1] != 3:
+        raise InputFileError(
+            f"{path}: surface points must be float64 of shape (n, 3), got {points.dtype} of "
+            f"shape {points.shape}"
+        )
+    if not np.all(np.isfinite(points)):
+        raise InputFileError(f"{path}: surface points must be finite (NaN or infinity found)")
+    return points
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,12 @@ from stackplan.assets.objectdef import (
     MANIFEST_NAME,
     OBJECT_FORMAT,
     OBJECT_JSON_NAME,
+    SURFACE_POINTS_NAME,
+    fine_part_meshes,
 )
 from stackplan.assets.urdf import urdf_text
-from stackplan.fileio import atomic_write_json, atomic_write_text, sha256_file
+from stackplan.fileio import atomic_write_json, atomic_write_npy, atomic_write_text, sha256_file
+from stackplan.geometry.heightmap import SURFACE_SPACING_M, union_surface_points
 from stackplan.geometry.massprops import MassProperties
 
 
@@ -34,6 +37,7 @@ class ObjectFiles:
     convex_urdf: Path
     full_urdf: Path
     mesh: Path
+    surface_points: Path
 
 
 def _write_parts(folder: Path, sub: str, parts: Sequence[trimesh.Trimesh]) -> list[str]:
@@ -60,11 +64,16 @@ def write_object_folder(
     restitution: float = DEFAULT_RESTITUTION,
     metadata: Mapping[str, Any] | None = None,
 ) -> ObjectFiles:
-    """Write one object's folder: meshes, two URDFs and ``object.json``.
+    """Write one object's folder: meshes, two URDFs, the surface points and ``object.json``.
 
     ``mesh`` and every part must already be in the object frame (see
     :func:`stackplan.geometry.massprops.principal_frame`). ``metadata`` is merged into
     ``object.json`` (source scan, its hash, decomposition method and parameters, notes).
+
+    The surface points (``surface.npy``: :func:`stackplan.geometry.heightmap.union_surface_points`
+    of the fine parts at :data:`~stackplan.geometry.heightmap.SURFACE_SPACING_M`, what the
+    ``contact`` planner lowers) are computed from the parts as read back from their OBJ files,
+    so they are the very points the planner would compute from the folder.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -84,6 +93,9 @@ def write_object_folder(
         folder / "convex.urdf", urdf_text(object_id, collision_meshes=convex, **common)
     )
     atomic_write_text(folder / "full.urdf", urdf_text(object_id, collision_meshes=fine, **common))
+    files: dict[str, Any] = {"mesh": "full.obj", "fine_parts": fine}
+    points = union_surface_points(fine_part_meshes(folder, files), spacing_m=SURFACE_SPACING_M)
+    atomic_write_npy(folder / SURFACE_POINTS_NAME, points)
     bounds = np.asarray(mesh.bounds, dtype=float)
     data: dict[str, Any] = {
         "format": OBJECT_FORMAT,
@@ -107,6 +119,7 @@ def write_object_folder(
             "full_urdf": "full.urdf",
             "convex_parts": convex,
             "fine_parts": fine,
+            "surface_points": {"file": SURFACE_POINTS_NAME, "spacing_m": SURFACE_SPACING_M},
         },
     }
     if metadata:
@@ -118,6 +131,7 @@ def write_object_folder(
         convex_urdf=folder / "convex.urdf",
         full_urdf=folder / "full.urdf",
         mesh=folder / "full.obj",
+        surface_points=folder / SURFACE_POINTS_NAME,
     )
 
 

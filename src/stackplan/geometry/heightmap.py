@@ -30,6 +30,10 @@ from stackplan.errors import GeometryError
 
 #: Ground cells around a terrain in which an object may hang over its edge.
 PAD = 160
+#: Spacing of an object's surface points (:func:`union_surface_points` of its fine parts), metres:
+#: half the planner's height-map cell (``stackplan.planning.placement.CELL_M``). Preprocessing
+#: stores them at this spacing (``object.json`` ``files.surface_points``).
+SURFACE_SPACING_M = 0.0015
 
 
 @dataclass(frozen=True)

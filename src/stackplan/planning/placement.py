@@ -25,7 +25,12 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from stackplan.assets.objectdef import ObjectDef, load_object
+from stackplan.assets.objectdef import (
+    ObjectDef,
+    fine_part_meshes,
+    load_object,
+    stored_surface_points,
+)
 from stackplan.geometry import heightmap
 from stackplan.geometry.heightmap import HeightMap
 from stackplan.physics.pose import Pose
@@ -38,7 +43,8 @@ from stackplan.planning.polygons import (
 from stackplan.planning.resting import RestingParams, resting_poses
 from stackplan.planning.statics import friction_feasible, rest
 
-#: Cell size of every height map, metres.
+#: Cell size of every height map, metres. A stone's surface points are half a cell apart
+#: (:data:`stackplan.geometry.heightmap.SURFACE_SPACING_M`, at which preprocessing stores them).
 CELL_M = 0.003
 #: pybullet's convex parts come to rest a little apart: two stones' parts about 1.6 mm, a
 #: stone's about 1 mm above the ground (measured with the default ``collision_margin_m`` of
@@ -167,22 +173,22 @@ class Candidate:
 def collision_parts(obj: ObjectDef) -> list[trimesh.Trimesh]:
     """The convex parts of ``obj``'s precise (``full``) definition, object frame (the full mesh
     when ``object.json`` lists none)."""
-    names = obj.metadata.get("files", {}).get("fine_parts", [])
-    parts = [
-        trimesh.load(obj.folder / name, force="mesh", process=False)
-        for name in names
-        if (obj.folder / name).is_file()
-    ]
-    return parts or [obj.load_mesh()]
+    return fine_part_meshes(obj.folder, obj.metadata.get("files", {}))
 
 
 @functools.lru_cache(maxsize=64)
 def _surface_points(folder: str, sha256: str) -> np.ndarray:
-    """The surface points of the object in ``folder`` (copy before use), computed once per process
-    and object version (``sha256`` of its ``object.json``): closed-loop execution plans on the
-    same objects after every placement, and these points are most of a small search's time."""
+    """The surface points of the object in ``folder`` (copy before use), once per process and
+    object version (``sha256`` of its ``object.json``): closed-loop execution plans on the
+    same objects after every placement. Read from the file preprocessing stored them in
+    (``files.surface_points``); computed from the fine parts when ``object.json`` lists none
+    at :data:`~stackplan.geometry.heightmap.SURFACE_SPACING_M` (an older objects set)."""
+    obj = load_object(folder)
+    stored = stored_surface_points(obj, heightmap.SURFACE_SPACING_M)
+    if stored is not None:
+        return stored
     return heightmap.union_surface_points(
-        collision_parts(load_object(folder)), spacing_m=CELL_M / 2
+        collision_parts(obj), spacing_m=heightmap.SURFACE_SPACING_M
     )
 
 
