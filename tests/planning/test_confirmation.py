@@ -38,9 +38,6 @@ class Recorded:
     def forget(self, mark: int) -> None:
         pass
 
-    def hold(self) -> bool:
-        return True
-
     def stands(self) -> bool:
         return True
 

@@ -86,8 +86,9 @@ class SharedBuild:
     ) -> int:
         """How many of the tower's objects, from the bottom, stood in this build (as
         :data:`Standing`): its objects above the shared ones placed with their errors (none
-        for the first ``observed``), the top one held too; the build is left on the tower's
-        last object that stood, as it was before any hold."""
+        for the first ``observed``), each judged once the tower is at rest after its release,
+        without the hold of a build from the ground up (a tower on this one is placed on it
+        as it stands then); the build is left on the tower's last object that stood."""
         key = _key(placements)
         shared = 0
         while shared < min(len(key), len(self.keys)) and self.keys[shared] == key[shared]:
@@ -101,11 +102,7 @@ class SharedBuild:
             if not build.place(placements[height], objects[height], error):
                 self._rewind(height)
                 return height
-        mark = build.mark()
-        held = build.hold() and build.stands()
-        build.rewind(mark)
-        build.forget(mark)
-        return len(key) if held else len(key) - 1
+        return len(key) if build.stands() else len(key) - 1
 
     def _rewind(self, count: int) -> None:
         """Back to the state with the first ``count`` objects placed."""
