@@ -4,7 +4,8 @@ A tower is confirmed in ``confirm_trials`` noisy builds. Build ``i`` of every to
 confirms is one build that the search keeps alive (common random numbers): each stone's
 placement error is drawn for its build, height and id, so towers that share their lower stones
 share those stones' errors and their settled state, and a new tower on them is built by placing
-only its own stones on that state (:class:`SharedBuild`). A noisy build of a tower is one of
+only its own stones on that state, each judged once the tower is at rest after its release
+(:class:`SharedBuild`). A noisy build of a tower is one of
 every tower under it too (the stones below stood until the one that fell was released), and a
 tower **holds** only while it, and every tower under it, has fallen in no more than one in ten
 of its builds.

@@ -22,21 +22,20 @@ checked in physics only for the finalists, with a depth-first search over the or
    and left to settle). One that stands is placed: the pose it came to rest at becomes its
    target.
 4. **A depth-first search over the order**: the search climbs with the first finalist that
-   stands. Where no finalist stands (a dead end), the tower is **confirmed**: built
-   ``confirm_trials`` times from the ground up with placement errors (``noise_mm``,
-   ``noise_deg``), and while it, or any tower under it, falls in more than one in ten of its
-   noisy builds, its top stone is dropped. A noisy build of a tower is one of every tower under
-   it too (the stones below stood until the one that fell was released), so each tower's builds
-   are counted over the whole search: a lower tower that passed its own confirmation by luck is
-   found out by the builds of the towers on it (:mod:`~stackplan.planning.confirmation`). The
+   stands. Where no finalist stands (a dead end), the tower is **confirmed** in
+   ``confirm_trials`` builds with placement errors (``noise_mm``, ``noise_deg``), and while
+   it, or any tower under it, falls in more than one in ten of its noisy builds, its top stone
+   is dropped. Those builds are shared by the towers that share their lower stones (common
+   random numbers, :mod:`~stackplan.planning.confirmation`): a tower on stones already built
+   places only its own stones, with errors drawn for the build, the height and the stone. The
    search then goes back to the tower that held (a taller one would stand on one that falls),
    or one stone down when the whole tower did, and goes on with the next finalist of a stone
    not yet tried there, until ``expansions`` towers have had their candidates made.
 5. **The plan** is the tallest tower that held (the least often fallen of those as tall)
    that still holds on every build the search made, and after ``confirm_trials`` builds more
-   of its own (of the many towers confirmed, the one chosen is the likeliest to have passed
-   by luck), and that stands when built as verify builds it (full times). So a plan stands
-   in verify's nominal build by construction.
+   of its own, from the ground up with fresh errors (of the many towers confirmed, the one
+   chosen is the likeliest to have passed by luck), and that stands when built as verify
+   builds it (full times). So a plan stands in verify's nominal build by construction.
 
 **From an observed tower** (``observed``, for ``stackplan replan`` and closed-loop execution):
 the search's first node is that tower, each observed object released at its observed pose
