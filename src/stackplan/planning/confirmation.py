@@ -136,6 +136,7 @@ class Confirmations:
     # per tower, the shared builds it has been counted in: whether it stood in each
     shared: dict[tuple[str, ...], dict[int, bool]] = field(default_factory=dict)
     builds: list[SharedBuild] = field(default_factory=list)
+    seed: int = field(init=False)  # the shared builds' placement errors, drawn from ``rng``
 
     def __post_init__(self) -> None:
         self.seed = int(self.rng.integers(2**62))
