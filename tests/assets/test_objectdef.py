@@ -93,7 +93,8 @@ def test_stored_surface_points_at_another_spacing_or_unlisted_are_not_read(tmp_p
     ("content", "message"),
     [
         (None, "surface points file not found"),
-        (b"not an array", r"not a .npy array of surface points"),
+        (b"not an array", r"not a .npy array of surface points \(no .npy header\)$"),
+        (b"", r"not a .npy array of surface points \(no .npy header\)$"),
         (
             np.zeros((4, 2)),
             r"surface points must be float64 of shape \(n, 3\), got float64 of shape \(4, 2\)",

@@ -201,7 +201,11 @@ def stored_surface_points(obj: ObjectDef, spacing_m: float) -> np.ndarray | None
     if not path.is_file():
         raise InputFileError(f"{path}: surface points file not found (files.surface_points)")
     try:
-        points = np.load(path, allow_pickle=False)
+        with path.open("rb") as stream:
+            if stream.read(6) != b"\x93NUMPY":  # np.load would call it pickled data
+                raise InputFileError(f"{path}: not a .npy array of surface points (no .npy header)")
+            stream.seek(0)
+            points = np.load(stream, allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputFileError(f"{path}: not a .npy array of surface points ({reason})") from None

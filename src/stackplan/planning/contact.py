@@ -289,7 +289,7 @@ class ContactPlanner:
         by_id = {obj.id: obj for obj in objects}
         try:
             self._explore(node, search)
-            node.close()
+            node.close()  # the search's world is done with: free it before the plan's builds
             # the observed tower when no tower the search confirmed holds on all its builds
             best_placements = search.confirmations.best(by_id) or list(node.placements)
         finally:
