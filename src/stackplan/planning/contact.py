@@ -42,8 +42,9 @@ the search's first node is that tower, each observed object released at its obse
 (all dynamic) and settled; the observed objects get no placement error in the confirmation's
 builds, which never drop them, and the plan's first steps are theirs.
 
-The search's builds move on once the tower is at rest (``REST_SPEED_MM_S``); only the
-plan's nominal build runs verify's full times.
+The search's builds move on once the tower is at rest (``REST_SPEED_MM_S``) and give a stone
+at most ``SEARCH_SETTLE_S`` to come to rest; only the plan's nominal build runs verify's full
+times.
 """
 
 from __future__ import annotations
@@ -82,6 +83,11 @@ log = logging.getLogger(__name__)
 #: The search's builds move on once every object is slower than this (mm/s); the plan's
 #: nominal build runs verify's full times.
 REST_SPEED_MM_S = 5.0
+#: The search's builds give each stone at most this long to come to rest (verify's
+#: ``settle_s`` is 1 s), then judge it where it is. A stone not at rest by then is nearly
+#: always rocking in place on a rounded contact, which the engine (no rolling resistance)
+#: keeps up for seconds: another half second tells no more.
+SEARCH_SETTLE_S = 0.5
 
 #: The judge the search builds its checks with: ``builder(params, simulation, nominal=...,
 #: rest_speed_mm_s=...)`` gives a :class:`~stackplan.physics.build.TowerBuild` (or anything that
@@ -157,8 +163,11 @@ class ContactPlanner:
         self.params = params or ContactParams()
         self.simulation = simulation or SimParams()
         self.builder = builder
-        self.judge = BuildParams()
-        self.noise = BuildParams(noise_mm=self.params.noise_mm, noise_deg=self.params.noise_deg)
+        self.judge = BuildParams()  # the plan's nominal build, as verify's
+        self.search_build = BuildParams(settle_s=SEARCH_SETTLE_S)
+        self.noise = BuildParams(
+            noise_mm=self.params.noise_mm, noise_deg=self.params.noise_deg, settle_s=SEARCH_SETTLE_S
+        )
 
     def parameters(self) -> dict[str, Any]:
         return asdict(self.params)
@@ -168,7 +177,7 @@ class ContactPlanner:
     def _build(self, node: _Node) -> TowerBuild:
         """A nominal build of ``node``'s tower from the ground up, moving on once at rest."""
         build = self.builder(
-            self.judge, self.simulation, nominal=True, rest_speed_mm_s=REST_SPEED_MM_S
+            self.search_build, self.simulation, nominal=True, rest_speed_mm_s=REST_SPEED_MM_S
         )
         for placement, obj in zip(node.placements, node.objects, strict=True):
             build.place(placement, obj)
