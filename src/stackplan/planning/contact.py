@@ -49,6 +49,7 @@ times.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -163,11 +164,12 @@ class ContactPlanner:
         self.params = params or ContactParams()
         self.simulation = simulation or SimParams()
         self.builder = builder
-        self.judge = BuildParams()  # the plan's nominal build, as verify's
-        self.search_build = BuildParams(settle_s=SEARCH_SETTLE_S)
-        self.noise = BuildParams(
-            noise_mm=self.params.noise_mm, noise_deg=self.params.noise_deg, settle_s=SEARCH_SETTLE_S
-        )
+        # the plan's own builds, nominal and noisy, with verify's times
+        self.judge = BuildParams()
+        self.noise = BuildParams(noise_mm=self.params.noise_mm, noise_deg=self.params.noise_deg)
+        # the search's
+        self.search_judge = dataclasses.replace(self.judge, settle_s=SEARCH_SETTLE_S)
+        self.search_noise = dataclasses.replace(self.noise, settle_s=SEARCH_SETTLE_S)
 
     def parameters(self) -> dict[str, Any]:
         return asdict(self.params)
@@ -177,7 +179,7 @@ class ContactPlanner:
     def _build(self, node: _Node) -> TowerBuild:
         """A nominal build of ``node``'s tower from the ground up, moving on once at rest."""
         build = self.builder(
-            self.search_build, self.simulation, nominal=True, rest_speed_mm_s=REST_SPEED_MM_S
+            self.search_judge, self.simulation, nominal=True, rest_speed_mm_s=REST_SPEED_MM_S
         )
         for placement, obj in zip(node.placements, node.objects, strict=True):
             build.place(placement, obj)
@@ -234,7 +236,7 @@ class ContactPlanner:
     def _noisy(self) -> TowerBuild:
         """A new build with the confirmations' placement errors, moving on once at rest."""
         return self.builder(
-            self.noise, self.simulation, nominal=False, rest_speed_mm_s=REST_SPEED_MM_S
+            self.search_noise, self.simulation, nominal=False, rest_speed_mm_s=REST_SPEED_MM_S
         )
 
     def _standing(
