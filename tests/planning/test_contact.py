@@ -12,7 +12,7 @@ from stackplan.errors import ParameterError
 from stackplan.geometry import heightmap
 from stackplan.physics.build import BuildParams, TowerBuild
 from stackplan.planning.api import run_planner
-from stackplan.planning.contact import ContactParams, ContactPlanner
+from stackplan.planning.contact import SEARCH_SETTLE_S, ContactParams, ContactPlanner
 from stackplan.planning.placement import (
     PROUD_M,
     candidates,
@@ -205,6 +205,31 @@ def test_the_search_builds_its_checks_with_the_judge_it_is_given(box_set, quick_
     assert [p.object_id for p in judged.placements] == [
         p.object_id for p in plain.placements if p.object_id != refused
     ]
+
+
+def test_only_the_search_cuts_a_stones_settling_short(box_set, quick_contact):
+    """The search's builds (its nominal checks and its shared noisy builds) give a stone
+    ``SEARCH_SETTLE_S`` to come to rest; the plan's own builds, nominal and noisy, verify's
+    settling time."""
+    made = []
+
+    class Recorded(TowerBuild):
+        def __init__(self, params, simulation, *, nominal=True, rest_speed_mm_s=0.0):
+            super().__init__(params, simulation, nominal=nominal, rest_speed_mm_s=rest_speed_mm_s)
+            made.append((nominal, rest_speed_mm_s > 0, params.settle_s, params.noise_mm > 0))
+
+    boxes = [box_set.get(i) for i in ("box0", "box1", "box2")]
+    params = ContactParams(**{**quick_contact, "confirm_trials": 2})
+    plan = ContactPlanner(params, builder=Recorded).plan(boxes, rng=np.random.default_rng(0))
+    assert plan.count == 3
+    verify_s = BuildParams().settle_s
+    assert SEARCH_SETTLE_S < verify_s
+    assert set(made) == {
+        (True, True, SEARCH_SETTLE_S, False),  # the search's nominal checks
+        (False, True, SEARCH_SETTLE_S, True),  # its shared noisy builds
+        (False, True, verify_s, True),  # the plan's own noisy builds from the ground up
+        (True, False, verify_s, False),  # the plan's nominal build, as verify's
+    }
 
 
 def _resting(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
