@@ -43,8 +43,8 @@ the search's first node is that tower, each observed object released at its obse
 builds, which never drop them, and the plan's first steps are theirs.
 
 The search's builds move on once the tower is at rest (``REST_SPEED_MM_S``) and give a stone
-at most ``SEARCH_SETTLE_S`` to come to rest; only the plan's nominal build runs verify's full
-times.
+at most ``SEARCH_SETTLE_S`` to come to rest; the plan's own builds give each stone verify's
+settling time, and only its nominal build runs verify's full times.
 """
 
 from __future__ import annotations
@@ -87,7 +87,8 @@ REST_SPEED_MM_S = 5.0
 #: The search's builds give each stone at most this long to come to rest (verify's
 #: ``settle_s`` is 1 s), then judge it where it is. A stone not at rest by then is nearly
 #: always rocking in place on a rounded contact, which the engine (no rolling resistance)
-#: keeps up for seconds: another half second tells no more.
+#: keeps up for seconds; on the benchmark's real stones this gives about the same plans in
+#: four fifths of the time.
 SEARCH_SETTLE_S = 0.5
 
 #: The judge the search builds its checks with: ``builder(params, simulation, nominal=...,
