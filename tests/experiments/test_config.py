@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from stackplan.errors import ConfigError
@@ -13,6 +15,9 @@ from stackplan.experiments.config import (
     ready_made_configs,
     with_overrides,
 )
+from stackplan.planning.registry import make_planner
+
+BENCHMARK_CONFIGS = Path(__file__).parents[2] / "benchmarks" / "stones"
 
 
 def test_ready_made_configs_hold_the_papers_grids():
@@ -27,6 +32,16 @@ def test_ready_made_configs_hold_the_papers_grids():
     assert fig4.planners[0].name == "greedy"
     assert fig4.planners[0].parameters == {"n_samples": 10}
     assert fig4.repeats == 10
+
+
+def test_the_benchmarks_sweep_configs_load_and_name_planners_with_their_parameters():
+    paths = sorted(BENCHMARK_CONFIGS.glob("*.toml"))
+    assert len(paths) >= 5
+    for path in paths:
+        config = load_config(path)
+        assert config.planners, path.name
+        for entry in config.planners:
+            make_planner(entry.name, entry.parameters)  # an unknown name or parameter raises
 
 
 def test_a_relative_objects_path_resolves_from_the_config_folder(tmp_path):
