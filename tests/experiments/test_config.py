@@ -15,7 +15,7 @@ from stackplan.experiments.config import (
     ready_made_configs,
     with_overrides,
 )
-from stackplan.planning.registry import make_planner
+from stackplan.experiments.runner import check_planners
 
 BENCHMARK_CONFIGS = Path(__file__).parents[2] / "benchmarks" / "stones"
 
@@ -40,8 +40,7 @@ def test_the_benchmarks_sweep_configs_load_and_name_planners_with_their_paramete
     for path in paths:
         config = load_config(path)
         assert config.planners, path.name
-        for entry in config.planners:
-            make_planner(entry.name, entry.parameters)  # an unknown name or parameter raises
+        check_planners(config)  # as a sweep does first: an unknown name or parameter raises
 
 
 def test_a_relative_objects_path_resolves_from_the_config_folder(tmp_path):
